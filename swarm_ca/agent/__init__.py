@@ -1,0 +1,1 @@
+"""The decentralised shell: one agent process per aircraft."""

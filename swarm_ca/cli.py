@@ -1,0 +1,37 @@
+"""The ``swarm-ca`` command line: one sub-command per job."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+
+def _scenarios(argv: Sequence[str]) -> int:
+    from sim.cli import main as scenarios_main
+
+    return scenarios_main(argv)
+
+
+COMMANDS: dict[str, tuple[str, Callable[[Sequence[str]], int]]] = {
+    "scenarios": ("fly the thesis's ideal encounters (or a file) and report", _scenarios),
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``swarm-ca <command> ...``; returns the process exit status."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(
+        prog="swarm-ca",
+        description="Collision avoidance for small-UAS swarms (Smith 2009 aggregate cones + PN).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="<command>")
+    for name, (help_text, _) in COMMANDS.items():
+        sub.add_parser(name, help=help_text, add_help=False)
+    if not args or args[0] in ("-h", "--help"):
+        parser.print_help()
+        return 0 if args else 2
+    name, rest = args[0], args[1:]
+    if name not in COMMANDS:
+        parser.error(f"unknown command {name!r}")
+    return COMMANDS[name][1](rest)

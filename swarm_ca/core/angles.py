@@ -1,0 +1,68 @@
+"""Angle wrapping on the circle, as the thesis listings do it (radians, vectorised).
+
+The thesis (Smith 2009, App. H) wraps with single or repeated 2*pi corrections rather than with a
+modulo; the exact sequence of floating-point additions decides ties between touching cone bounds,
+so these functions repeat it operation for operation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+TWO_PI = 2.0 * math.pi
+
+FloatArray = NDArray[np.float64]
+
+
+def wrap_mpi2pi(angle_rad: FloatArray) -> FloatArray:
+    """Wrap into [-pi, pi] with at most one 2*pi correction (thesis ``wrap_mpi2pi``).
+
+    References
+    ----------
+    Smith 2009, App. H, ``wrap_mpi2pi``.
+    """
+    # Adding 0.0 leaves every value unchanged, so the arithmetic form equals the branches.
+    a = np.asarray(angle_rad, dtype=np.float64)
+    return (a - TWO_PI * (a > math.pi)) + TWO_PI * (a < -math.pi)
+
+
+def wrap_pos(angle_rad: FloatArray) -> FloatArray:
+    """Add 2*pi until non-negative, one addition at a time (thesis ``wrap_pos``).
+
+    Non-finite entries are returned unchanged (the thesis loop would never end on -inf).
+    """
+    out = np.array(angle_rad, dtype=np.float64, copy=True)
+    todo = (out < 0.0) & np.isfinite(out)
+    while todo.any():
+        out[todo] += TWO_PI
+        todo = out < 0.0
+    return out
+
+
+def wrap_neg(angle_rad: FloatArray) -> FloatArray:
+    """Subtract 2*pi until non-positive, one subtraction at a time (thesis ``wrap_neg``)."""
+    out = np.array(angle_rad, dtype=np.float64, copy=True)
+    todo = (out > 0.0) & np.isfinite(out)
+    while todo.any():
+        out[todo] -= TWO_PI
+        todo = out > 0.0
+    return out
+
+
+def mod_2pi(angle_rad: FloatArray) -> FloatArray:
+    """``mod(angle, 2*pi)`` with GNU Octave's semantics, in [0, 2*pi).
+
+    Octave computes ``x - y*floor(x/y)`` and returns exactly 0 when ``x/y`` is within one
+    machine epsilon of an integer; the oracle's arc tests depend on both details.
+    """
+    x = np.asarray(angle_rad, dtype=np.float64)
+    q = x / TWO_PI
+    nearest = np.rint(q)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        near_integer = (nearest != 0.0) & (np.abs((q - nearest) / nearest) < np.finfo(float).eps)
+    out = x - TWO_PI * np.floor(q)
+    out = np.where(near_integer | (x == 0.0), 0.0, out)
+    return np.asarray(out, dtype=np.float64)

@@ -1,0 +1,461 @@
+"""One avoidance decision per own-ship from its own-ship/intruder pairs (SI units, rad).
+
+This is the body of the thesis's ``cc_pn_aa`` for any number of own-ships at once: cones in both
+planes for every pair, aggregation per own-ship, the heading-inside test, the latched guidance
+bound, proportional navigation, and the choice and composition of the commands (Smith 2009,
+Ch. III and App. H). Every layer of swarm_ca runs through it; the thesis-exact, corrected and
+production behaviours differ only by the :class:`~swarm_ca.core.corrections.Corrections`
+switches and the :class:`GuidanceOptions` passed in.
+
+Rules of the decision (per own-ship, in this order; they restate the listing):
+
+1. The intruders are scanned in order; the first one inside the protected volume, or a latched
+   violation from the previous call, empties every cone ("violation", FIXES K8).
+2. Each intruder gives 0, 1 or 2 cones per plane; cones narrower than 1e-4 rad or wider than
+   2*pi - 1e-4 are dropped. An intruder that puts a plane in conflict without a usable cone
+   (O2, K7, K15) marks that plane as in conflict.
+3. Cones are sorted by upper bound and aggregated (exact union, or the thesis merge).
+4. While no bound is latched, one cone's bound rates pick the bound (Tables 3-1/3-2): the first
+   cone in the sorted order (thesis) or the cone that contains the heading (K16).
+5. Each cone that contains the heading gets the PN command on the latched bound; the plane is
+   then "evading". The aircraft is in conflict when both planes evade and some command is
+   non-zero.
+6. Among the cones' commands the smallest positive (or the largest negative, by the sign of
+   their sum) is taken; a plane whose commands sum to zero is released (bound and evasion
+   cleared). The vertical rate is corrected by the horizontal acceleration's component.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from swarm_ca.core.aggregation import (
+    ConeList,
+    arc_contains,
+    merge_overlaps_thesis,
+    sort_by_upper_bound,
+    union_arcs,
+)
+from swarm_ca.core.angles import TWO_PI, wrap_mpi2pi
+from swarm_ca.core.cones import Cones, cone_bounds
+from swarm_ca.core.corrections import Corrections
+from swarm_ca.core.guidance import heading_inside, pn_command, select_bound, tie_break
+from swarm_ca.core.planes import PairKinematics, PlaneGeometry, plane_geometry
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
+
+_MIN_WIDTH_RAD = 1e-4
+
+
+@dataclass(frozen=True, slots=True)
+class GuidanceOptions:
+    """Options of the guidance stage.
+
+    Attributes
+    ----------
+    nav_gain : float
+        Proportional-navigation constant N (thesis: 2).
+    tie_rel_tol : float or None
+        Relative tolerance of the production tie rule (:func:`~swarm_ca.core.guidance.tie_break`);
+        None keeps the table's floating-point choice, as the thesis does.
+    """
+
+    nav_gain: float = 2.0
+    tie_rel_tol: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class OwnFlags:
+    """Between-call flags of each own-ship (the thesis's ``persistent`` flags), shape (S,)."""
+
+    violation: IntArray
+    evasion_h: IntArray
+    evasion_v: IntArray
+    bound_h: IntArray
+    bound_v: IntArray
+
+    @staticmethod
+    def fresh(n_seg: int) -> OwnFlags:
+        """All flags clear (a new encounter)."""
+        z = np.zeros(n_seg, dtype=np.int64)
+        return OwnFlags(z, z, z, z, z)
+
+
+@dataclass(frozen=True, slots=True)
+class PlaneTrace:
+    """One plane's cones after aggregation and their per-cone commands, for the adapters."""
+
+    cones: ConeList
+    rate_radps: FloatArray
+    """Per cone: the turn (or flight-path-angle) rate command, 0 outside the cone."""
+    accel_mps2: FloatArray
+    own_cone_has_heading: BoolArray
+    """Per cone: its own (pre-aggregation) arc contains the heading."""
+    cones_per_pair: IntArray
+    """Per pair: how many cones it kept after the width filter (the thesis's ``acount``)."""
+    plane_conflict: BoolArray
+    """Per pair: the pair puts this plane in conflict without a usable cone (O2, K7, K14, K15)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Decisions:
+    """Decisions of S own-ships (arrays of shape (S,) unless stated)."""
+
+    course_rate_radps: FloatArray
+    """Turn-rate command alpha_dot_c, counter-clockwise positive (Eq. (5))."""
+    fpa_rate_radps: FloatArray
+    """Flight-path-angle rate command gamma_dot_c (Eq. (7)), before coordination."""
+    accel_mps2: FloatArray
+    """Along-track acceleration command v_dot_c (Eq. (6))."""
+    conflict: BoolArray
+    violation: IntArray
+    evasion_h: IntArray
+    evasion_v: IntArray
+    bound_h: IntArray
+    bound_v: IntArray
+    listed_h: BoolArray
+    """Per pair: the intruder is responsible for the horizontal conflict (corrected K3 rule)."""
+    listed_v: BoolArray
+    geometry: PlaneGeometry
+    horizontal: PlaneTrace
+    vertical: PlaneTrace
+    processed: BoolArray
+    """Per pair: the thesis's intruder loop reached this pair (it stops at a violation)."""
+    cone_defined_h: BoolArray
+    """Per pair: some branch of the cone function applied (False: the thesis code stops)."""
+    cone_defined_v: BoolArray
+
+
+def decide(
+    kin: PairKinematics,
+    seg: IntArray,
+    n_seg: int,
+    flags: OwnFlags,
+    corr: Corrections,
+    opts: GuidanceOptions,
+) -> Decisions:
+    """Avoidance decisions of ``n_seg`` own-ships from their pairs.
+
+    Parameters
+    ----------
+    kin : PairKinematics
+        One row per own-ship/intruder pair.
+    seg : ndarray of int, shape (P,)
+        Own-ship index of each pair, non-decreasing; each own-ship's intruders in their order.
+    n_seg : int
+        Number of own-ships.
+    flags : OwnFlags
+        Each own-ship's flags from its previous decision.
+    corr : Corrections
+        Which thesis-code bugs are corrected.
+    opts : GuidanceOptions
+        PN gain and tie rule.
+
+    Returns
+    -------
+    Decisions
+
+    References
+    ----------
+    Smith 2009, Ch. III, Tables 3-1/3-2, Eqs. (1)-(7); App. H ``cc_pn_aa``.
+    """
+    with np.errstate(all="ignore"):
+        return _decide(kin, seg, n_seg, flags, corr, opts)
+
+
+def _decide(
+    kin: PairKinematics,
+    seg: IntArray,
+    n_seg: int,
+    flags: OwnFlags,
+    corr: Corrections,
+    opts: GuidanceOptions,
+) -> Decisions:
+    geo = plane_geometry(kin, corr)
+    n_pairs = seg.shape[0]
+    pair_idx = np.arange(n_pairs)
+    first_pair = np.searchsorted(seg, np.arange(n_seg), side="left")
+    has_pairs = first_pair < np.searchsorted(seg, np.arange(n_seg), side="right")
+
+    # Rule 1: the intruder loop stops at the first violation, or at once on a latched one.
+    viol = geo.violation
+    first_viol = np.full(n_seg, n_pairs, dtype=np.int64)
+    np.minimum.at(first_viol, seg[viol], pair_idx[viol])
+    latched = flags.violation == 1
+    broken = latched | (first_viol < n_pairs)
+    own_row = np.minimum(first_pair, max(n_pairs - 1, 0))
+    if n_pairs:
+        first_is_viol = has_pairs & viol[own_row]
+        alpha = wrap_mpi2pi(kin.own_course_rad[own_row])
+        gamma = wrap_mpi2pi(kin.own_fpa_rad[own_row])
+        speed = kin.own_speed_mps[own_row]
+    else:
+        first_is_viol = np.zeros(n_seg, dtype=np.bool_)
+        alpha, gamma, speed = np.zeros(n_seg), np.zeros(n_seg), np.ones(n_seg)
+    violation_out = np.where(latched, first_is_viol, first_viol < n_pairs).astype(np.int64)
+    processed = ~latched[seg] & (pair_idx < first_viol[seg])
+    active = ~broken[seg]
+
+    # Rule 2: cones of every pair in both planes at once (rows 0..P-1 horizontal, P..2P-1
+    # vertical); the vertical plane's own-ships are numbered n_seg..2*n_seg-1.
+    cones = cone_bounds(
+        np.concatenate((geo.mu_rad, geo.mu_v_rad)),
+        np.concatenate((geo.inv_nu, geo.inv_nu_v)),
+        np.concatenate((geo.p, geo.p_v)),
+        np.concatenate((geo.mu_rate_radps, geo.mu_v_rate_radps)),
+        np.concatenate((geo.nudot_over_nu_ps, geo.nudot_over_nu_ps)),
+        np.concatenate((geo.p_rate_ps, geo.p_v_rate_ps)),
+        exact_slow_ownship=corr.k10_exact_slow_cone,
+    )
+    no_h = geo.inside_circle if corr.o2_cylinder_violation else np.zeros(n_pairs, np.bool_)
+    no_cone = np.concatenate((no_h, geo.inside_rectangle))
+    active2 = np.concatenate((active, active))
+    seen = active2 & no_cone
+    if corr.k7_full_circle_conflict:
+        seen |= active2 & ~no_cone & cones.full_circle
+    seg2 = np.concatenate((seg, seg + n_seg))
+    cone_list, per_pair = _flatten(
+        cones,
+        active2 & ~no_cone,
+        seg2,
+        np.concatenate((geo.th_rad, geo.phi_rad)),
+        np.concatenate((geo.th_rate_radps, geo.phi_rate_radps)),
+    )
+
+    # Rules 3-5 in both planes.
+    plane = _plane(
+        cone_list,
+        seen,
+        seg2,
+        n_seg,
+        np.concatenate((alpha, gamma)),
+        np.concatenate((speed, speed)),
+        np.concatenate((flags.bound_h, flags.bound_v)),
+        corr,
+        opts,
+    )
+    evasion = np.concatenate((flags.evasion_h, flags.evasion_v)) == 1
+    evasion |= plane.inside_any | plane.seen_any
+    nonzero = plane.nonzero_any[:n_seg] | plane.nonzero_any[n_seg:]
+    conflict = evasion[:n_seg] & evasion[n_seg:] & nonzero
+
+    # Rule 6: choose among the cones' commands.
+    rate, along, keep = _choose(plane.rate_radps, plane.accel_mps2, plane.cones.seg, 2 * n_seg)
+    rate_h, rate_v = rate[:n_seg], rate[n_seg:]
+    accel_h, accel_v = along[:n_seg], along[n_seg:]
+    keep_h, keep_v = keep[:n_seg], keep[n_seg:]
+    sin_g = np.sin(gamma)
+    fpa_rate = np.where(keep_v, rate_v - accel_h / speed * sin_g, -accel_h / speed * sin_g)
+    accel = accel_h * np.cos(gamma) + np.where(keep_v, accel_v, 0.0)
+
+    keep_h &= conflict
+    keep_v &= conflict
+    listed = np.zeros(2 * n_pairs, dtype=np.bool_)
+    hit = (plane.rate_radps != 0.0) & plane.own_cone_has_heading
+    listed[plane.cones.pair[hit]] = True
+    listed |= plane.seen
+    listed &= np.concatenate((conflict, conflict))[seg2]
+
+    horizontal = plane.cones.seg < n_seg
+    return Decisions(
+        course_rate_radps=np.where(conflict, rate_h, 0.0),
+        fpa_rate_radps=np.where(conflict, fpa_rate, 0.0),
+        accel_mps2=np.where(conflict, accel, 0.0),
+        conflict=conflict,
+        violation=violation_out,
+        evasion_h=keep_h.astype(np.int64),
+        evasion_v=keep_v.astype(np.int64),
+        bound_h=np.where(keep_h, plane.bound[:n_seg], 0).astype(np.int64),
+        bound_v=np.where(keep_v, plane.bound[n_seg:], 0).astype(np.int64),
+        listed_h=listed[:n_pairs],
+        listed_v=listed[n_pairs:],
+        geometry=geo,
+        horizontal=plane.trace(horizontal, per_pair[:n_pairs], 0, 0),
+        vertical=plane.trace(~horizontal, per_pair[n_pairs:], n_seg, n_pairs),
+        processed=processed,
+        cone_defined_h=cones.defined[:n_pairs],
+        cone_defined_v=cones.defined[n_pairs:],
+    )
+
+
+def _flatten(
+    cones: Cones,
+    usable: BoolArray,
+    seg: IntArray,
+    los_rad: FloatArray,
+    los_rate_radps: FloatArray,
+) -> tuple[ConeList, IntArray]:
+    """Absolute cones (Eqs. (1)-(2)) of the usable pairs, in pair order, after the width filter."""
+    width = np.abs(cones.up_rad - cones.dn_rad)
+    keep = (
+        (np.arange(2)[None, :] < cones.count[:, None])
+        & usable[:, None]
+        & (width > _MIN_WIDTH_RAD)
+        & (width < TWO_PI - _MIN_WIDTH_RAD)
+    )
+    pair, slot = np.nonzero(keep)
+    los = los_rad[pair]
+    los_rate = los_rate_radps[pair]
+    cone_list = ConeList(
+        seg=seg[pair],
+        pair=pair,
+        up_rad=cones.up_rad[pair, slot] + los,
+        dn_rad=cones.dn_rad[pair, slot] + los,
+        up_rate_radps=cones.up_rate_radps[pair, slot] + los_rate,
+        dn_rate_radps=cones.dn_rate_radps[pair, slot] + los_rate,
+    )
+    return cone_list, keep.sum(axis=1)
+
+
+@dataclass(frozen=True, slots=True)
+class _PlaneResult:
+    """Both planes' cones after rules 3-5 (own-ships 0..S-1 horizontal, S..2S-1 vertical)."""
+
+    cones: ConeList
+    rate_radps: FloatArray
+    accel_mps2: FloatArray
+    own_cone_has_heading: BoolArray
+    seen: BoolArray
+    inside_any: BoolArray
+    seen_any: BoolArray
+    nonzero_any: BoolArray
+    bound: IntArray
+
+    def trace(self, mask: BoolArray, per_pair: IntArray, seg0: int, pair0: int) -> PlaneTrace:
+        """One plane's part, renumbered to own-ships 0..S-1 and pairs 0..P-1."""
+        c = self.cones.take(np.flatnonzero(mask))
+        c = ConeList(
+            c.seg - seg0, c.pair - pair0, c.up_rad, c.dn_rad, c.up_rate_radps, c.dn_rate_radps
+        )
+        n = per_pair.shape[0]
+        return PlaneTrace(
+            c,
+            self.rate_radps[mask],
+            self.accel_mps2[mask],
+            self.own_cone_has_heading[mask],
+            per_pair,
+            self.seen[pair0 : pair0 + n],
+        )
+
+
+def _plane(
+    cones: ConeList,
+    seen: BoolArray,
+    pair_seg: IntArray,
+    n_seg: int,
+    heading_rad: FloatArray,
+    speed_mps: FloatArray,
+    bound_in: IntArray,
+    corr: Corrections,
+    opts: GuidanceOptions,
+) -> _PlaneResult:
+    """Rules 3-5 in both planes: sort, aggregate, latch the bound, command each cone."""
+    n_all = 2 * n_seg
+    cones = sort_by_upper_bound(cones, sort_rates=corr.k11_sorted_rates)
+    own_has = arc_contains(cones.dn_rad, cones.up_rad, heading_rad[cones.seg])
+    if corr.k14_exact_union:
+        union = union_arcs(cones, n_all)
+        cones = union.cones
+        if union.full.any():
+            # No heading escapes: the plane is in conflict without a usable bound.
+            drop = union.full[cones.seg]
+            seen = seen.copy()
+            seen[cones.pair[drop & own_has]] = True
+            keep = np.flatnonzero(~drop)
+            cones = cones.take(keep)
+            own_has = own_has[keep]
+    else:
+        cones = merge_overlaps_thesis(cones, n_all)
+
+    cseg = cones.seg
+    vertical = cseg >= n_seg
+    heading = heading_rad[cseg]
+    if corr.k12_complete_inside_test:
+        inside = heading_inside(cones.up_rad, cones.dn_rad, heading, test="complete")
+    else:
+        inside = np.where(
+            vertical,
+            heading_inside(cones.up_rad, cones.dn_rad, heading, test="thesis_v"),
+            heading_inside(cones.up_rad, cones.dn_rad, heading, test="thesis_h"),
+        )
+
+    # Rule 4: the bound, latched or chosen now by one cone's rates.
+    candidates = np.flatnonzero(inside) if corr.k16_latch_containing_cone else None
+    chooser = _first_per_segment(cseg, n_all, candidates)
+    has = chooser >= 0
+    ci = chooser[has]
+    up_r, dn_r = cones.up_rate_radps[ci], cones.dn_rate_radps[ci]
+    v_ci = vertical[ci]
+    table = np.where(
+        v_ci,
+        select_bound(up_r, dn_r, vertical=True),
+        select_bound(up_r, dn_r, vertical=False),
+    )
+    if opts.tie_rel_tol is not None and ci.size:
+        args = (table, cones.up_rad[ci], cones.dn_rad[ci], up_r, dn_r, heading_rad[has])
+        table = np.where(
+            v_ci,
+            tie_break(*args, vertical=True, rel_tol=opts.tie_rel_tol),
+            tie_break(*args, vertical=False, rel_tol=opts.tie_rel_tol),
+        )
+    fresh = np.zeros(n_all, dtype=np.int64)
+    fresh[has] = table
+    bound = np.where(bound_in != 0, bound_in, fresh)
+
+    # Rule 5: PN on the latched bound of every cone that contains the heading.
+    use_up = bound[cseg] == 1
+    angle = np.where(use_up, cones.up_rad, cones.dn_rad)
+    angle_rate = np.where(use_up, cones.up_rate_radps, cones.dn_rate_radps)
+    angle = np.where(vertical, wrap_mpi2pi(angle), angle)
+    rate, along = pn_command(angle, angle_rate, heading, speed_mps[cseg], nav_gain=opts.nav_gain)
+    rate = np.where(inside, rate, 0.0)
+    along = np.where(inside, along, 0.0)
+
+    inside_any = np.bincount(cseg[inside], minlength=n_all) > 0
+    nonzero = (rate != 0.0) | (along != 0.0)
+    nonzero_any = np.bincount(cseg[nonzero], minlength=n_all) > 0
+    seen_any = np.bincount(pair_seg[seen], minlength=n_all) > 0
+    return _PlaneResult(cones, rate, along, own_has, seen, inside_any, seen_any, nonzero_any, bound)
+
+
+def _first_per_segment(seg: IntArray, n_seg: int, candidates: IntArray | None) -> IntArray:
+    """Index of the first cone (or first candidate cone) of each own-ship, -1 if none."""
+    out = np.full(n_seg, -1, dtype=np.int64)
+    idx = np.arange(seg.shape[0]) if candidates is None else candidates
+    if idx.size:
+        s = seg[idx]
+        first = np.concatenate(([True], s[1:] != s[:-1]))
+        out[s[first]] = idx[first]
+    return out
+
+
+def _choose(
+    rate: FloatArray, along: FloatArray, seg: IntArray, n_seg: int
+) -> tuple[FloatArray, FloatArray, BoolArray]:
+    """Rule 6: per own-ship, the smallest positive or largest negative cone command.
+
+    Returns the chosen rate and acceleration per own-ship and whether the plane keeps evading
+    (its commands do not sum to zero).
+    """
+    total = np.bincount(seg, weights=rate, minlength=n_seg)
+    sign = np.sign(total)
+    out_rate = np.zeros(n_seg)
+    out_along = np.zeros(n_seg)
+    n = rate.shape[0]
+    if n:
+        s = sign[seg]
+        # Magnitude among the commands of the sum's sign; the first cone wins a tie (MATLAB).
+        key = np.where(s * rate > 0.0, np.abs(rate), np.inf)
+        order = np.lexsort((np.arange(n), key, seg))
+        sorted_seg = seg[order]
+        first = np.concatenate(([True], sorted_seg[1:] != sorted_seg[:-1]))
+        pick = order[first]
+        ok = key[pick] < np.inf
+        out_rate[seg[pick[ok]]] = rate[pick[ok]]
+        out_along[seg[pick[ok]]] = along[pick[ok]]
+    return out_rate, out_along, sign != 0

@@ -1,0 +1,712 @@
+"""Production avoidance: one step for a whole fleet, or for one own-ship (local ENU, SI, rad).
+
+Two entry points share every line of the decision:
+
+- :func:`fleet_step` (centralised, the thesis's own set-up): every cooperative aircraft of a
+  snapshot decides in one vectorised call, pairs found with a spatial index;
+- :func:`decide_own` (decentralised): one own-ship decides from the same snapshot and what it
+  knows of its neighbours' latched flags (their ``Intent`` messages).
+
+Both run :func:`swarm_ca.core.avoidance.decide` with every correction on, the DMAX gate of
+CORRECTIONS K4, the production vertical coordination (:mod:`swarm_ca.core.coordination`), the
+command limits, and the Kestrel and velocity-vector setpoint forms (Smith 2009, Eqs. (8)-(10)).
+On the same snapshot and memories they agree: :func:`decide_own` gives :func:`fleet_step`'s
+commands whenever the neighbour flags it is given are the fleet's, and on a tick where nothing
+is latched yet also when none are given (its neighbours are then evaluated from fresh memory).
+
+Degenerate inputs have finite answers: an own-ship slower than ``min_speed_mps`` is evaluated
+at that speed along its course; an intruder slower than ``stationary_speed_mps`` is a static
+obstacle; coincident positions are a loss of separation (no cone, no command). A command that
+still came out non-finite is replaced by zero and counted in ``FleetDecision.degenerate``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from swarm_ca.core.avoidance import Decisions, GuidanceOptions, OwnFlags, decide
+from swarm_ca.core.coordination import coordinate_vertical
+from swarm_ca.core.corrections import CORRECTED
+from swarm_ca.core.params import AvoidanceParams
+from swarm_ca.core.planes import PairKinematics
+from swarm_ca.core.spatial import pairs_within
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+MAX_VEHICLE_ID = 2**32 - 1
+
+
+# ----------------------------------------------------------------------------------- records
+@dataclass(frozen=True, slots=True)
+class Traffic:
+    """Kinematic states of n vehicles, one row each, sorted by id (frame: x east, y north, z up).
+
+    ``course_rad`` is alpha, counter-clockwise from east; ``fpa_rad`` the flight-path angle, up
+    positive. ``r_lat_m``/``vo_m`` are per-vehicle protected volumes (None: the parameters').
+    Build with :meth:`create`, which validates.
+    """
+
+    ids: IntArray
+    pos_enu_m: FloatArray
+    speed_mps: FloatArray
+    course_rad: FloatArray
+    fpa_rad: FloatArray
+    accel_mps2: FloatArray
+    course_rate_radps: FloatArray
+    fpa_rate_radps: FloatArray
+    r_lat_m: FloatArray | None = None
+    vo_m: FloatArray | None = None
+
+    @staticmethod
+    def create(
+        ids: ArrayLike,
+        pos_enu_m: ArrayLike,
+        speed_mps: ArrayLike,
+        course_rad: ArrayLike,
+        fpa_rad: ArrayLike = 0.0,
+        accel_mps2: ArrayLike = 0.0,
+        course_rate_radps: ArrayLike = 0.0,
+        fpa_rate_radps: ArrayLike = 0.0,
+        *,
+        r_lat_m: ArrayLike | None = None,
+        vo_m: ArrayLike | None = None,
+    ) -> Traffic:
+        """Validated traffic, sorted by id; scalars broadcast to every vehicle.
+
+        Raises
+        ------
+        ValueError
+            On wrong shapes, non-finite values, negative speeds, non-positive protected volumes,
+            or ids that are not unique integers in 1..2**32-1.
+        """
+        id_arr = np.asarray(ids)
+        if id_arr.ndim != 1:
+            raise ValueError(f"ids must be a 1-D array, got shape {id_arr.shape}")
+        n = id_arr.shape[0]
+        if n and not np.issubdtype(id_arr.dtype, np.integer):
+            raise ValueError("ids must be integers")
+        id_arr = id_arr.astype(np.int64)
+        if n and (id_arr.min() < 1 or id_arr.max() > MAX_VEHICLE_ID):
+            raise ValueError("ids must be in 1..2**32-1 (uint32, 0 is reserved)")
+        if np.unique(id_arr).shape[0] != n:
+            raise ValueError("ids must be unique")
+        pos = np.asarray(pos_enu_m, dtype=np.float64)
+        if pos.shape != (n, 3):
+            raise ValueError(f"pos_enu_m must have shape ({n}, 3), got {pos.shape}")
+
+        def col(name: str, v: ArrayLike) -> FloatArray:
+            a = np.asarray(v, dtype=np.float64)
+            if a.ndim == 0:
+                a = np.full(n, float(a))
+            if a.shape != (n,):
+                raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"{name} must be finite")
+            return a
+
+        if not np.all(np.isfinite(pos)):
+            raise ValueError("pos_enu_m must be finite")
+        speed = col("speed_mps", speed_mps)
+        if np.any(speed < 0.0):
+            raise ValueError("speed_mps must be >= 0")
+        r_lat = None if r_lat_m is None else col("r_lat_m", r_lat_m)
+        vo = None if vo_m is None else col("vo_m", vo_m)
+        for name, arr in (("r_lat_m", r_lat), ("vo_m", vo)):
+            if arr is not None and np.any(arr <= 0.0):
+                raise ValueError(f"{name} must be > 0")
+        order = np.argsort(id_arr, kind="stable")
+        return Traffic(
+            ids=id_arr[order],
+            pos_enu_m=pos[order],
+            speed_mps=speed[order],
+            course_rad=col("course_rad", course_rad)[order],
+            fpa_rad=col("fpa_rad", fpa_rad)[order],
+            accel_mps2=col("accel_mps2", accel_mps2)[order],
+            course_rate_radps=col("course_rate_radps", course_rate_radps)[order],
+            fpa_rate_radps=col("fpa_rate_radps", fpa_rate_radps)[order],
+            r_lat_m=None if r_lat is None else r_lat[order],
+            vo_m=None if vo is None else vo[order],
+        )
+
+    @staticmethod
+    def empty() -> Traffic:
+        """No vehicles."""
+        return Traffic.create(np.zeros(0, dtype=np.int64), np.zeros((0, 3)), [], [])
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+    def index_of(self, vehicle_id: int) -> int:
+        """Row of ``vehicle_id``; ValueError if absent."""
+        k = int(np.searchsorted(self.ids, vehicle_id))
+        if k >= len(self) or int(self.ids[k]) != vehicle_id:
+            raise ValueError(f"vehicle {vehicle_id} is not in the traffic")
+        return k
+
+
+@dataclass(frozen=True, slots=True)
+class Snapshot:
+    """Everything one decision sees: cooperative aircraft and non-cooperative tracks."""
+
+    aircraft: Traffic
+    tracks: Traffic
+
+    @staticmethod
+    def of(aircraft: Traffic, tracks: Traffic | None = None) -> Snapshot:
+        """A snapshot; no tracks by default."""
+        return Snapshot(aircraft, Traffic.empty() if tracks is None else tracks)
+
+
+@dataclass(frozen=True, slots=True)
+class AvoidanceFlags:
+    """An aircraft's discrete between-tick memory (the thesis's persistent flags) and its sense.
+
+    This is what a decentralised agent publishes in its ``Intent`` so that neighbours can
+    evaluate it as the ground station would.
+    """
+
+    violation: int = 0
+    evasion_h: int = 0
+    evasion_v: int = 0
+    bound_h: int = 0
+    bound_v: int = 0
+    sense: int = 0
+    """Latched vertical sense: +1 climb, -1 descend, 0 none."""
+
+
+@dataclass(frozen=True, slots=True)
+class AircraftMemory:
+    """One aircraft's between-tick memory: flags and the integrated Kestrel commands.
+
+    ``None`` integrators are initialised from the aircraft's state on its first decision.
+    """
+
+    flags: AvoidanceFlags = AvoidanceFlags()
+    heading_rate_cmd_radps: float | None = None
+    pitch_cmd_rad: float | None = None
+    speed_cmd_mps: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class FleetMemory:
+    """Between-tick memory of a fleet, as arrays aligned with ``ids`` (sorted)."""
+
+    ids: IntArray
+    flags: IntArray
+    """Shape (n, 6): violation, evasion_h, evasion_v, bound_h, bound_v, sense."""
+    kestrel: FloatArray
+    """Shape (n, 3): heading-rate, pitch and speed commands (NaN: not initialised)."""
+
+    @staticmethod
+    def empty() -> FleetMemory:
+        """A new encounter for everyone."""
+        return FleetMemory(np.zeros(0, np.int64), np.zeros((0, 6), np.int64), np.zeros((0, 3)))
+
+    def aligned(self, ids: IntArray) -> tuple[IntArray, FloatArray]:
+        """Flags and Kestrel integrators for ``ids`` (fresh where unknown)."""
+        flags = np.zeros((ids.shape[0], 6), dtype=np.int64)
+        kestrel = np.full((ids.shape[0], 3), np.nan)
+        if self.ids.shape[0] and ids.shape[0]:
+            k = np.minimum(np.searchsorted(self.ids, ids), self.ids.shape[0] - 1)
+            hit = self.ids[k] == ids
+            flags[hit] = self.flags[k[hit]]
+            kestrel[hit] = self.kestrel[k[hit]]
+        return flags, kestrel
+
+    def get(self, vehicle_id: int) -> AircraftMemory:
+        """One aircraft's memory (fresh if unknown)."""
+        flags, kestrel = self.aligned(np.array([vehicle_id], dtype=np.int64))
+        return _memory_from_rows(flags[0], kestrel[0])
+
+
+def _memory_from_rows(flags: IntArray, kestrel: FloatArray) -> AircraftMemory:
+    f = AvoidanceFlags(*(int(v) for v in flags))
+    k = [None if not np.isfinite(v) else float(v) for v in kestrel]
+    return AircraftMemory(f, k[0], k[1], k[2])
+
+
+def _flag_rows(f: AvoidanceFlags) -> IntArray:
+    return np.array(
+        [f.violation, f.evasion_h, f.evasion_v, f.bound_h, f.bound_v, f.sense], dtype=np.int64
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """One aircraft's avoidance decision (commands after coordination and limits)."""
+
+    vehicle_id: int
+    in_conflict: bool
+    violation: bool
+    course_rate_radps: float
+    """Turn-rate command, counter-clockwise positive (alpha_dot_c, Eq. (5))."""
+    fpa_rate_radps: float
+    accel_mps2: float
+    heading_rate_cmd_radps: float
+    """Kestrel turn rate psi_dot_c = -alpha_dot_c, clockwise positive (Eq. (8))."""
+    pitch_cmd_rad: float
+    """Kestrel pitch, the integrated flight-path-angle rate (Eq. (10))."""
+    speed_cmd_mps: float
+    """Kestrel airspeed, the integrated acceleration (Eq. (9))."""
+    velocity_setpoint_enu_mps: tuple[float, float, float]
+    flags: AvoidanceFlags
+    conflict_vehicle_ids: tuple[int, ...]
+    conflict_track_ids: tuple[int, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class FleetDecision:
+    """Decisions of every aircraft of a snapshot (arrays aligned with ``ids``)."""
+
+    ids: IntArray
+    in_conflict: BoolArray
+    violation: BoolArray
+    course_rate_radps: FloatArray
+    fpa_rate_radps: FloatArray
+    accel_mps2: FloatArray
+    kestrel: FloatArray
+    velocity_setpoint_enu_mps: FloatArray
+    flags: IntArray
+    partner_owner: IntArray
+    """Conflict partners as rows: owner index, partner id, partner kind (0 aircraft, 1 track)."""
+    partner_id: IntArray
+    partner_kind: IntArray
+    degenerate: int
+    """Commands that came out non-finite and were replaced by zero (should stay 0)."""
+
+    def index_of(self, vehicle_id: int) -> int:
+        """Row of ``vehicle_id``."""
+        k = int(np.searchsorted(self.ids, vehicle_id))
+        if k >= self.ids.shape[0] or int(self.ids[k]) != vehicle_id:
+            raise ValueError(f"vehicle {vehicle_id} is not in the decision")
+        return k
+
+    def for_vehicle(self, vehicle_id: int) -> Decision:
+        """One aircraft's decision as a record."""
+        i = self.index_of(vehicle_id)
+        mine = self.partner_owner == i
+        coop = tuple(int(v) for v in self.partner_id[mine & (self.partner_kind == 0)])
+        trk = tuple(int(v) for v in self.partner_id[mine & (self.partner_kind == 1)])
+        k = self.kestrel[i]
+        v = self.velocity_setpoint_enu_mps[i]
+        return Decision(
+            vehicle_id=vehicle_id,
+            in_conflict=bool(self.in_conflict[i]),
+            violation=bool(self.violation[i]),
+            course_rate_radps=float(self.course_rate_radps[i]),
+            fpa_rate_radps=float(self.fpa_rate_radps[i]),
+            accel_mps2=float(self.accel_mps2[i]),
+            heading_rate_cmd_radps=float(k[0]),
+            pitch_cmd_rad=float(k[1]),
+            speed_cmd_mps=float(k[2]),
+            velocity_setpoint_enu_mps=(float(v[0]), float(v[1]), float(v[2])),
+            flags=AvoidanceFlags(*(int(x) for x in self.flags[i])),
+            conflict_vehicle_ids=coop,
+            conflict_track_ids=trk,
+        )
+
+
+# ----------------------------------------------------------------------------------- core
+@dataclass(frozen=True, slots=True)
+class Evaluation:
+    """Decisions of some own-ships (rows ``own`` of the snapshot), before coordination.
+
+    ``decisions`` is the core's output before the DMAX gate; the other fields are after it.
+    Pair arrays describe each own-ship's intruders: ``pair_seg`` indexes ``own``,
+    ``pair_kind`` is 0 for an aircraft and 1 for a track, ``pair_target`` its row.
+    """
+
+    own: IntArray
+    decisions: Decisions
+    conflict: BoolArray
+    course_rate: FloatArray
+    fpa_rate: FloatArray
+    accel: FloatArray
+    flags: IntArray
+    pair_seg: IntArray
+    pair_kind: IntArray
+    pair_target: IntArray
+    listed: BoolArray
+
+
+def _guidance(params: AvoidanceParams) -> GuidanceOptions:
+    return GuidanceOptions(
+        nav_gain=params.nav_gain, tie_rel_tol=params.tie_rel_tol if params.tie_rule else None
+    )
+
+
+def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidanceParams) -> Evaluation:
+    """Decisions of the aircraft at rows ``own``, before coordination.
+
+    Parameters
+    ----------
+    snap : Snapshot
+    own : ndarray of int, shape (k,)
+        Rows of ``snap.aircraft`` that decide.
+    flags : ndarray of int, shape (k, 6)
+        Their flags (``AvoidanceFlags`` fields in order) from the previous decision.
+    params : AvoidanceParams
+
+    Returns
+    -------
+    Evaluation
+    """
+    ac, tr = snap.aircraft, snap.tracks
+    n_own = own.shape[0]
+    own_pos = ac.pos_enu_m[own]
+    ci, cj = pairs_within(own_pos, ac.pos_enu_m, params.prune_radius_m)
+    mask = cj != own[ci]
+    ci, cj = ci[mask], cj[mask]
+    ti, tj = pairs_within(own_pos, tr.pos_enu_m, params.prune_radius_m)
+    seg = np.concatenate((ci, ti))
+    kind = np.concatenate((np.zeros(ci.shape[0], np.int64), np.ones(ti.shape[0], np.int64)))
+    target = np.concatenate((cj, tj))
+    # Each own-ship's intruders: aircraft by id, then tracks by id (rows are sorted by id).
+    order = np.lexsort((target, kind, seg))
+    seg, kind, target = seg[order], kind[order], target[order]
+    row = own[seg]
+
+    def pick(a_ac: FloatArray, a_tr: FloatArray) -> FloatArray:
+        out = np.empty(seg.shape[0])
+        c = kind == 0
+        out[c] = a_ac[target[c]]
+        out[~c] = a_tr[target[~c]]
+        return out
+
+    def vol(traffic: Traffic, attr: str, default: float) -> FloatArray:
+        v = getattr(traffic, attr)
+        return np.full(len(traffic), default) if v is None else np.asarray(v)
+
+    own_speed = ac.speed_mps[row]
+    own_fpa = ac.fpa_rad[row]
+    speed = pick(ac.speed_mps, tr.speed_mps)
+    accel = pick(ac.accel_mps2, tr.accel_mps2)
+    course_rate = pick(ac.course_rate_radps, tr.course_rate_radps)
+    fpa_rate = pick(ac.fpa_rate_radps, tr.fpa_rate_radps)
+    fpa = pick(ac.fpa_rad, tr.fpa_rad)
+    if params.min_speed_rule:
+        own_speed = np.maximum(own_speed, params.min_speed_mps)
+        own_fpa = np.clip(own_fpa, -params.max_abs_fpa_rad, params.max_abs_fpa_rad)
+        fpa = np.clip(fpa, -params.max_abs_fpa_rad, params.max_abs_fpa_rad)
+        static = speed < params.stationary_speed_mps
+        speed = np.where(static, 0.0, speed)
+        accel = np.where(static, 0.0, accel)
+        course_rate = np.where(static, 0.0, course_rate)
+        fpa_rate = np.where(static, 0.0, fpa_rate)
+    kin = PairKinematics(
+        own_x_m=ac.pos_enu_m[row, 0],
+        own_y_m=ac.pos_enu_m[row, 1],
+        own_z_m=ac.pos_enu_m[row, 2],
+        own_speed_mps=own_speed,
+        own_accel_mps2=ac.accel_mps2[row],
+        own_course_rad=ac.course_rad[row],
+        own_fpa_rad=own_fpa,
+        x_m=pick(ac.pos_enu_m[:, 0], tr.pos_enu_m[:, 0]),
+        y_m=pick(ac.pos_enu_m[:, 1], tr.pos_enu_m[:, 1]),
+        z_m=pick(ac.pos_enu_m[:, 2], tr.pos_enu_m[:, 2]),
+        speed_mps=speed,
+        accel_mps2=accel,
+        course_rad=pick(ac.course_rad, tr.course_rad),
+        fpa_rad=fpa,
+        course_rate_radps=course_rate,
+        fpa_rate_radps=fpa_rate,
+        r_lat_m=pick(vol(ac, "r_lat_m", params.r_lat_m), vol(tr, "r_lat_m", params.r_lat_m)),
+        vo_m=pick(vol(ac, "vo_m", params.vo_m), vol(tr, "vo_m", params.vo_m)),
+    )
+    own_flags = OwnFlags(*(flags[:, k].copy() for k in range(5)))
+    d = decide(kin, seg, n_own, own_flags, CORRECTED, _guidance(params))
+
+    # DMAX gate (CORRECTIONS K4): keep the command iff some intruder in both conflict lists is
+    # closer than DMAX.
+    close = d.listed_h & d.listed_v & (d.geometry.range_m < params.dmax_m)
+    gate = np.bincount(seg[close], minlength=n_own) > 0
+    conflict = d.conflict & gate
+    gated = d.conflict & ~gate
+    new_flags = np.stack(
+        [d.violation, d.evasion_h, d.evasion_v, d.bound_h, d.bound_v, np.zeros(n_own, np.int64)],
+        axis=1,
+    )
+    new_flags[gated] = 0
+    listed = (d.listed_h | d.listed_v) & conflict[seg]
+    zero = np.zeros(n_own)
+    return Evaluation(
+        own=own,
+        decisions=d,
+        conflict=conflict,
+        course_rate=np.where(conflict, d.course_rate_radps, zero),
+        fpa_rate=np.where(conflict, d.fpa_rate_radps, zero),
+        accel=np.where(conflict, d.accel_mps2, zero),
+        flags=new_flags,
+        pair_seg=seg,
+        pair_kind=kind,
+        pair_target=target,
+        listed=listed,
+    )
+
+
+def _target_ids(snap: Snapshot, ev: Evaluation) -> IntArray:
+    """Vehicle or track id of every pair's intruder."""
+    out = np.zeros(ev.pair_target.shape[0], dtype=np.int64)
+    c = ev.pair_kind == 0
+    out[c] = snap.aircraft.ids[ev.pair_target[c]]
+    out[~c] = snap.tracks.ids[ev.pair_target[~c]]
+    return out
+
+
+def _edges(ev: Evaluation) -> IntArray:
+    """Conflict-graph edges between aircraft rows: i lists j (cooperative j only)."""
+    m = ev.listed & (ev.pair_kind == 0)
+    return np.stack((ev.own[ev.pair_seg[m]], ev.pair_target[m]), axis=1)
+
+
+def _finish(
+    snap: Snapshot,
+    rows: IntArray,
+    conflict: BoolArray,
+    course_rate: FloatArray,
+    fpa_rate: FloatArray,
+    accel: FloatArray,
+    kestrel_prev: FloatArray,
+    params: AvoidanceParams,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, int]:
+    """Limits, Kestrel integration and the velocity setpoint of coordinated commands."""
+    ac = snap.aircraft
+    bad = ~(np.isfinite(course_rate) & np.isfinite(fpa_rate) & np.isfinite(accel))
+    degenerate = int(bad.sum())
+    course_rate = np.where(bad, 0.0, course_rate)
+    fpa_rate = np.where(bad, 0.0, fpa_rate)
+    accel = np.where(bad, 0.0, accel)
+    if params.limits is not None:
+        lim = params.limits
+        course_rate = np.clip(course_rate, -lim.turn_rate_max_radps, lim.turn_rate_max_radps)
+        fpa_rate = np.clip(fpa_rate, -lim.fpa_rate_max_radps, lim.fpa_rate_max_radps)
+        accel = np.clip(accel, -lim.accel_max_mps2, lim.accel_max_mps2)
+    speed = ac.speed_mps[rows]
+    fpa = ac.fpa_rad[rows]
+    course = ac.course_rad[rows]
+    prev = kestrel_prev.copy()
+    unset = ~np.isfinite(prev[:, 1])
+    prev[unset, 1] = fpa[unset]
+    prev[unset, 2] = speed[unset]
+    pitch = np.where(conflict, prev[:, 1] + fpa_rate * params.dt_s, fpa)
+    speed_cmd = np.where(conflict, prev[:, 2] + accel * params.dt_s, speed)
+    kestrel = np.stack((-course_rate, pitch, speed_cmd), axis=1)
+    lead_course = course + course_rate * params.setpoint_lead_s
+    cos_p = np.cos(pitch)
+    setpoint = np.stack(
+        (
+            speed_cmd * cos_p * np.cos(lead_course),
+            speed_cmd * cos_p * np.sin(lead_course),
+            speed_cmd * np.sin(pitch),
+        ),
+        axis=1,
+    )
+    return course_rate, fpa_rate, accel, kestrel, setpoint, degenerate
+
+
+def fleet_step(
+    memory: FleetMemory, snapshot: Snapshot, params: AvoidanceParams
+) -> tuple[FleetMemory, FleetDecision]:
+    """Decisions of every cooperative aircraft of ``snapshot`` (the centralised step).
+
+    Parameters
+    ----------
+    memory : FleetMemory
+        Between-tick memory from the previous step (``FleetMemory.empty()`` to start).
+    snapshot : Snapshot
+        States of all aircraft and tracks at the decision time.
+    params : AvoidanceParams
+
+    Returns
+    -------
+    (FleetMemory, FleetDecision)
+        The memory to pass to the next step, and the decisions.
+    """
+    ac = snapshot.aircraft
+    n = len(ac)
+    rows = np.arange(n)
+    flags, kestrel_prev = memory.aligned(ac.ids)
+    ev = evaluate(snapshot, rows, flags, params)
+    coord = coordinate_vertical(
+        ac.ids, ev.conflict, ev.fpa_rate, edges=_edges(ev), latched_sense=flags[:, 5]
+    )
+    new_flags = ev.flags.copy()
+    new_flags[:, 5] = coord.sense
+    course_rate, fpa_rate, accel, kestrel, setpoint, degenerate = _finish(
+        snapshot,
+        rows,
+        ev.conflict,
+        ev.course_rate,
+        coord.fpa_rate_radps,
+        ev.accel,
+        kestrel_prev,
+        params,
+    )
+    partner = ev.listed
+    decision = FleetDecision(
+        ids=ac.ids,
+        in_conflict=ev.conflict,
+        violation=ev.flags[:, 0] == 1,
+        course_rate_radps=course_rate,
+        fpa_rate_radps=fpa_rate,
+        accel_mps2=accel,
+        kestrel=kestrel,
+        velocity_setpoint_enu_mps=setpoint,
+        flags=new_flags,
+        partner_owner=ev.own[ev.pair_seg[partner]],
+        partner_id=_target_ids(snapshot, ev)[partner],
+        partner_kind=ev.pair_kind[partner],
+        degenerate=degenerate,
+    )
+    return FleetMemory(ac.ids, new_flags, kestrel), decision
+
+
+def decide_own(
+    memory: AircraftMemory,
+    snapshot: Snapshot,
+    own_id: int,
+    *,
+    neighbours: Mapping[int, AvoidanceFlags | None],
+    params: AvoidanceParams,
+) -> tuple[AircraftMemory, Decision]:
+    """One own-ship's decision (the decentralised step).
+
+    Parameters
+    ----------
+    memory : AircraftMemory
+        The own-ship's memory from its previous decision.
+    snapshot : Snapshot
+        The latest states, own-ship included, propagated to the decision time.
+    own_id : int
+        The own-ship's vehicle id.
+    neighbours : mapping of vehicle id to AvoidanceFlags or None
+        What the own-ship knows of the other aircraft's flags, latched senses included (from
+        their ``Intent`` messages); missing or None entries are evaluated from fresh memory.
+    params : AvoidanceParams
+
+    Returns
+    -------
+    (AircraftMemory, Decision)
+    """
+    ac = snapshot.aircraft
+    own_row = ac.index_of(own_id)
+    n = len(ac)
+    all_flags = np.zeros((n, 6), dtype=np.int64)
+    for vid, f in neighbours.items():
+        if f is None or vid == own_id:
+            continue
+        k = int(np.searchsorted(ac.ids, vid))
+        if k < n and int(ac.ids[k]) == vid:
+            all_flags[k] = _flag_rows(f)
+    all_flags[own_row] = _flag_rows(memory.flags)
+    own = np.array([own_row], dtype=np.int64)
+    ev = evaluate(snapshot, own, all_flags[own], params)
+
+    rows = own
+    conflict, fpa_rate, course_rate, accel = ev.conflict, ev.fpa_rate, ev.course_rate, ev.accel
+    sense = np.zeros(1, dtype=np.int64)
+    if ev.conflict[0]:
+        if memory.flags.sense != 0:
+            coord = coordinate_vertical(
+                ac.ids[own],
+                ev.conflict,
+                ev.fpa_rate,
+                edges=None,
+                latched_sense=np.array([memory.flags.sense]),
+            )
+            fpa_rate, sense = coord.fpa_rate_radps, coord.sense
+        else:
+            fpa_rate, sense = _coordinate_cluster(snapshot, own_row, ev, all_flags, params)
+    new_flags = ev.flags.copy()
+    new_flags[:, 5] = sense
+    kestrel_prev = np.array(
+        [
+            [
+                np.nan if v is None else v
+                for v in (memory.heading_rate_cmd_radps, memory.pitch_cmd_rad, memory.speed_cmd_mps)
+            ]
+        ]
+    )
+    course_rate, fpa_rate, accel, kestrel, setpoint, _ = _finish(
+        snapshot, rows, conflict, course_rate, fpa_rate, accel, kestrel_prev, params
+    )
+    ids = _target_ids(snapshot, ev)
+    coop = tuple(int(v) for v in ids[ev.listed & (ev.pair_kind == 0)])
+    trk = tuple(int(v) for v in ids[ev.listed & (ev.pair_kind == 1)])
+    flags = AvoidanceFlags(*(int(v) for v in new_flags[0]))
+    decision = Decision(
+        vehicle_id=own_id,
+        in_conflict=bool(conflict[0]),
+        violation=bool(new_flags[0, 0] == 1),
+        course_rate_radps=float(course_rate[0]),
+        fpa_rate_radps=float(fpa_rate[0]),
+        accel_mps2=float(accel[0]),
+        heading_rate_cmd_radps=float(kestrel[0, 0]),
+        pitch_cmd_rad=float(kestrel[0, 1]),
+        speed_cmd_mps=float(kestrel[0, 2]),
+        velocity_setpoint_enu_mps=(
+            float(setpoint[0, 0]),
+            float(setpoint[0, 1]),
+            float(setpoint[0, 2]),
+        ),
+        flags=flags,
+        conflict_vehicle_ids=coop,
+        conflict_track_ids=trk,
+    )
+    new_memory = AircraftMemory(
+        flags, float(kestrel[0, 0]), float(kestrel[0, 1]), float(kestrel[0, 2])
+    )
+    return new_memory, decision
+
+
+def _coordinate_cluster(
+    snap: Snapshot,
+    own_row: int,
+    own_ev: Evaluation,
+    all_flags: IntArray,
+    params: AvoidanceParams,
+) -> tuple[FloatArray, IntArray]:
+    """The own-ship's coordinated vertical command, from its cluster in the snapshot.
+
+    The cluster is grown from the own-ship: every aircraft that could list a member (those
+    within the pruning radius of it) is evaluated, with the flags the own-ship knows of it, until
+    no new member appears; then the coordination runs over the evaluated aircraft with their
+    known senses latched.
+    """
+    ac = snap.aircraft
+    n = len(ac)
+    conflict = np.zeros(n, dtype=np.bool_)
+    fpa = np.zeros(n)
+    evaluated = np.zeros(n, dtype=np.bool_)
+    expanded = np.zeros(n, dtype=np.bool_)
+    edges: list[IntArray] = [_edges(own_ev)]
+    conflict[own_row] = own_ev.conflict[0]
+    fpa[own_row] = own_ev.fpa_rate[0]
+    evaluated[own_row] = True
+    frontier = np.array([own_row], dtype=np.int64)
+    while frontier.size:
+        expanded[frontier] = True
+        _, near = pairs_within(ac.pos_enu_m[frontier], ac.pos_enu_m, params.prune_radius_m)
+        todo = np.unique(near[~evaluated[near]])
+        if todo.size:
+            ev = evaluate(snap, todo, all_flags[todo], params)
+            conflict[todo] = ev.conflict
+            fpa[todo] = ev.fpa_rate
+            evaluated[todo] = True
+            edges.append(_edges(ev))
+        e = np.concatenate(edges) if edges else np.zeros((0, 2), np.int64)
+        coord = coordinate_vertical(ac.ids, conflict, fpa, edges=e, latched_sense=None)
+        members = coord.cluster == coord.cluster[own_row]
+        frontier = np.flatnonzero(members & ~expanded)
+    e = np.concatenate(edges)
+    latched = all_flags[:, 5].copy()
+    latched[own_row] = 0
+    latched[~conflict] = 0
+    coord = coordinate_vertical(ac.ids, conflict, fpa, edges=e, latched_sense=latched)
+    return coord.fpa_rate_radps[[own_row]], coord.sense[[own_row]]

@@ -1,0 +1,158 @@
+"""Parameters of the production avoidance layer, with units in the names (SI, rad).
+
+Defaults: the thesis's Table 3-7 (DMAX 400 m, lateral separation R 30 m, vertical offset VO 10 m),
+N = 2 (Ch. IV §2.1), dt 0.1 s, and the production options on (tie rule, minimum-speed rule,
+command limits, pruning radius 1.5 x DMAX). :meth:`AvoidanceParams.options_off` gives the corrected
+algorithm with every production option off.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+
+def _positive(name: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class CommandLimits:
+    """Saturation of the avoidance commands (the thesis has none, CORRECTIONS "Not corrected").
+
+    PN bound rates grow without bound as a cone appears, vanishes or splits, and as the range
+    approaches R; a real airframe cannot follow such commands.
+    """
+
+    turn_rate_max_radps: float = 0.5
+    fpa_rate_max_radps: float = 0.3
+    accel_max_mps2: float = 3.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            _positive(f"limits.{f.name}", getattr(self, f.name))
+
+
+@dataclass(frozen=True, slots=True)
+class AvoidanceParams:
+    """Parameters of the production layer.
+
+    Attributes
+    ----------
+    dmax_m : float
+        Range below which avoidance commands are issued (Table 3-7 "Range"). Cones are built for
+        every intruder inside the pruning radius; DMAX gates the commands (FIXES K4).
+    r_lat_m, vo_m : float
+        Lateral separation radius and vertical offset of the protected cylinder (Table 3-7);
+        intruders may carry their own larger values (uncertain tracks).
+    nav_gain : float
+        Proportional-navigation constant N.
+    dt_s : float
+        Decision period; integration step of the Kestrel speed and pitch commands (Eqs. (9)-(10)).
+    prune_radius_m : float or None
+        Intruders farther than this (slant range) are not considered at all; must be >= DMAX.
+        None considers every intruder (the thesis).
+    tie_rule : bool
+        Break exact ties of the bound rates deterministically (right turn; climb, then the
+        coordination by id), instead of by rounding.
+    tie_rel_tol : float
+        Relative tolerance under which two bound rates count as tied.
+    min_speed_rule : bool
+        Evaluate an own-ship slower than ``min_speed_mps`` (a hovering multirotor) as if it flew
+        at that speed along its course; intruders slower than ``stationary_speed_mps`` are
+        static obstacles.
+    min_speed_mps, stationary_speed_mps : float
+    max_abs_fpa_rad : float
+        With the minimum-speed rule, flight-path angles are evaluated within this bound so the
+        horizontal speed never vanishes.
+    limits : CommandLimits or None
+        Saturation of the commands; None leaves them unbounded (the thesis).
+    setpoint_lead_s : float
+        Look-ahead of the velocity-vector setpoint form.
+    """
+
+    dmax_m: float = 400.0
+    r_lat_m: float = 30.0
+    vo_m: float = 10.0
+    nav_gain: float = 2.0
+    dt_s: float = 0.1
+    prune_radius_m: float | None = 600.0
+    tie_rule: bool = True
+    tie_rel_tol: float = 1e-9
+    min_speed_rule: bool = True
+    min_speed_mps: float = 1.0
+    stationary_speed_mps: float = 0.05
+    max_abs_fpa_rad: float = 1.2
+    limits: CommandLimits | None = field(default_factory=CommandLimits)
+    setpoint_lead_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "dmax_m",
+            "r_lat_m",
+            "vo_m",
+            "nav_gain",
+            "dt_s",
+            "tie_rel_tol",
+            "min_speed_mps",
+            "stationary_speed_mps",
+            "max_abs_fpa_rad",
+            "setpoint_lead_s",
+        ):
+            _positive(name, getattr(self, name))
+        if self.prune_radius_m is not None:
+            _positive("prune_radius_m", self.prune_radius_m)
+            if self.prune_radius_m < self.dmax_m:
+                raise ValueError(
+                    f"prune_radius_m ({self.prune_radius_m}) must be >= dmax_m ({self.dmax_m}): "
+                    "commands are gated at DMAX, so every intruder within DMAX must have a cone"
+                )
+        if self.max_abs_fpa_rad >= math.pi / 2.0:
+            raise ValueError("max_abs_fpa_rad must be below pi/2")
+        if self.r_lat_m >= self.dmax_m:
+            raise ValueError(
+                f"r_lat_m ({self.r_lat_m}) must be smaller than dmax_m ({self.dmax_m})"
+            )
+
+    @classmethod
+    def options_off(cls, **overrides: Any) -> AvoidanceParams:
+        """The corrected algorithm with every production option off (no pruning)."""
+        base = cls(prune_radius_m=None, tie_rule=False, min_speed_rule=False, limits=None)
+        return replace(base, **overrides)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any]) -> AvoidanceParams:
+        """Parameters from a mapping (a parsed TOML table); unknown keys are an error.
+
+        ``limits`` may be a table with the :class:`CommandLimits` fields, or ``false`` for none;
+        ``prune_radius_m`` may be ``false`` for no pruning.
+        """
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(
+                f"unknown avoidance parameter(s) {', '.join(unknown)}; "
+                f"known: {', '.join(sorted(known))}"
+            )
+        kw: dict[str, Any] = dict(data)
+        if "limits" in kw:
+            lim = kw["limits"]
+            if lim is False or lim is None:
+                kw["limits"] = None
+            elif isinstance(lim, Mapping):
+                lim_known = {f.name for f in fields(CommandLimits)}
+                bad = sorted(set(lim) - lim_known)
+                if bad:
+                    raise ValueError(f"unknown limits field(s) {', '.join(bad)}")
+                kw["limits"] = CommandLimits(**lim)
+            else:
+                raise ValueError("limits must be a table of CommandLimits fields or false")
+        if kw.get("prune_radius_m") is False:
+            kw["prune_radius_m"] = None
+        for name in ("tie_rule", "min_speed_rule"):
+            if name in kw and not isinstance(kw[name], bool):
+                raise ValueError(f"{name} must be true or false, got {kw[name]!r}")
+        return cls(**kw)

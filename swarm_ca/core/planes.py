@@ -1,0 +1,220 @@
+"""Own-ship/intruder geometry in the horizontal and the vertical plane (local ENU, m, rad, s).
+
+The separation volume is a cylinder: radius R laterally, half-height VO vertically. In the
+horizontal plane it is a circle and the collision cone applies directly; in the vertical plane of
+the own heading it is a rectangle, replaced by the circle tangent to the lines through its
+protruding corners, of radius Rv = r sin(psi_v / 2) (Smith 2009, Eq. (3)). Every quantity here is
+an array over own-ship/intruder pairs, computed as ``cc_pn_aa`` computes it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from swarm_ca.core.angles import wrap_mpi2pi
+from swarm_ca.core.corrections import Corrections
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+@dataclass(frozen=True, slots=True)
+class PairKinematics:
+    """States of own-ship/intruder pairs, one row per pair (frame: x east, y north, z up).
+
+    Own-ship fields are repeated on every pair of that own-ship. Courses are counter-clockwise
+    from east (alpha, beta), flight-path angles positive up (gamma, chi).
+    """
+
+    own_x_m: FloatArray
+    own_y_m: FloatArray
+    own_z_m: FloatArray
+    own_speed_mps: FloatArray
+    own_accel_mps2: FloatArray
+    own_course_rad: FloatArray
+    own_fpa_rad: FloatArray
+    x_m: FloatArray
+    y_m: FloatArray
+    z_m: FloatArray
+    speed_mps: FloatArray
+    accel_mps2: FloatArray
+    course_rad: FloatArray
+    fpa_rad: FloatArray
+    course_rate_radps: FloatArray
+    fpa_rate_radps: FloatArray
+    r_lat_m: FloatArray
+    vo_m: FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class PlaneGeometry:
+    """Cone inputs of every pair in both planes, and the pair's range quantities.
+
+    ``th`` and ``phi`` are the line-of-sight angles that the cone bounds are measured from
+    (Smith 2009, Eqs. (1)-(2)); ``mu``, ``inv_nu``, ``p`` and their rates feed
+    :func:`swarm_ca.core.cones.collision_cone`.
+    """
+
+    range_m: FloatArray
+    range_h_m: FloatArray
+    th_rad: FloatArray
+    th_rate_radps: FloatArray
+    mu_rad: FloatArray
+    inv_nu: FloatArray
+    p: FloatArray
+    mu_rate_radps: FloatArray
+    nudot_over_nu_ps: FloatArray
+    p_rate_ps: FloatArray
+    phi_rad: FloatArray
+    phi_rate_radps: FloatArray
+    mu_v_rad: FloatArray
+    inv_nu_v: FloatArray
+    p_v: FloatArray
+    mu_v_rate_radps: FloatArray
+    p_v_rate_ps: FloatArray
+    violation: BoolArray
+    """Inside the protected volume (thesis: sphere r <= R and |dz| < VO; O2: the cylinder)."""
+    inside_circle: BoolArray
+    """Horizontally inside R: no horizontal cone (O2); with O2 off this is the complex-p regime."""
+    inside_rectangle: BoolArray
+    """Own-ship inside the projected vertical rectangle (K15; only with K15 on)."""
+
+
+def plane_geometry(k: PairKinematics, corr: Corrections) -> PlaneGeometry:
+    """Collision-cone parameters of every pair in the horizontal and the vertical plane.
+
+    Parameters
+    ----------
+    k : PairKinematics
+        The pairs.
+    corr : Corrections
+        K2, K13, K15 and O2 change this stage.
+
+    Returns
+    -------
+    PlaneGeometry
+
+    References
+    ----------
+    Smith 2009, Ch. III Eq. (3) and App. H ``cc_pn_aa`` (up to "Collision Check").
+    """
+    r_lat = k.r_lat_m
+    vo = k.vo_m
+    alpha = wrap_mpi2pi(k.own_course_rad)
+    gamma = wrap_mpi2pi(k.own_fpa_rad)
+    beta = wrap_mpi2pi(k.course_rad)
+    chi = wrap_mpi2pi(k.fpa_rad)
+    v_o = k.own_speed_mps
+    v_f = k.speed_mps
+    with np.errstate(all="ignore"):
+        cos_a, sin_a = np.cos(alpha), np.sin(alpha)
+        cos_g = np.cos(gamma)
+        vx_o = v_o * cos_a * cos_g
+        vy_o = v_o * sin_a * cos_g
+        vz_o = v_o * np.sin(gamma)
+        vx_f = v_f * np.cos(beta) * np.cos(chi)
+        vy_f = v_f * np.sin(beta) * np.cos(chi)
+        vz_f = v_f * np.sin(chi)
+
+        dx = k.x_m - k.own_x_m
+        dy = k.y_m - k.own_y_m
+        dz = k.z_m - k.own_z_m
+        r = np.sqrt(dz**2 + dy**2 + dx**2)
+        rh = np.sqrt(dy**2 + dx**2)
+        th = np.arctan2(dy, dx)
+        phii_ = np.arctan2(dz, np.cos(th) * dx + np.sin(th) * dy)
+        along_m = cos_a * dx + sin_a * dy
+        phii = np.arctan2(dz, along_m)
+        # Relative velocity along the line of sight.
+        vri = v_f * np.cos(beta - th) * np.cos(chi - phii_) - v_o * np.cos(alpha - th) * np.cos(
+            gamma - phii_
+        )
+
+        # Vertical plane: lines of sight to the protruding corners of the projected rectangle.
+        r_rv = np.sqrt(dz**2 + along_m**2)
+        rs = r_rv * np.sin(phii)
+        rc = r_rv * np.cos(phii)
+        above = dz >= vo
+        level = (dz < vo) & (dz > -vo)
+        phi_low = np.arctan2(rs - vo, np.where(above, rc + r_lat, rc - r_lat))
+        phi_high = np.arctan2(rs + vo, np.where(above | level, rc - r_lat, rc + r_lat))
+        psi_v = phi_high - phi_low
+        r_v = r_rv * np.sin(psi_v / 2.0)
+        mid = phi_low + psi_v / 2.0
+        x_ccv = r_rv * np.abs(np.cos(mid)) * cos_a * np.sign(along_m)
+        y_ccv = r_rv * np.abs(np.cos(mid)) * sin_a * np.sign(along_m)
+        z_ccv = r_rv * np.sin(mid)
+        phic = np.arctan2(z_ccv, cos_a * x_ccv + sin_a * y_ccv)
+        cos_ba = np.cos(beta - alpha)
+        vrc = v_f * cos_ba * np.cos(chi - phic) - v_o * np.cos(alpha - alpha) * np.cos(gamma - phic)
+
+        dvx = vx_f - vx_o
+        dvy = vy_f - vy_o
+        th_dot = (dvy * dx - dvx * dy) / (dx**2 + dy**2)
+        th_dot = np.where(rh > 0.0, th_dot, 0.0)
+        phi = phic
+        den = np.maximum(1e-6, rh**2 + dz**2)
+        if corr.k2_los_elevation_rate:
+            # d/dt atan2(dz, h) needs the horizontal range rate, not the relative speed.
+            h_rate = np.where(rh > 0.0, (dx * dvx + dy * dvy) / rh, 0.0)
+        else:
+            h_rate = np.sqrt(dvx**2 + dvy**2)
+        phi_dot = ((vz_f - vz_o) * rh - h_rate * dz) / den
+
+        mu = beta - th
+        inv_nu = (v_f * np.cos(chi)) / (v_o * cos_g)
+        if corr.o2_cylinder_violation:
+            inside_circle = rh <= r_lat
+            p = r_lat / np.sqrt(np.maximum(rh**2 - r_lat**2, 0.0))
+            p = np.where(inside_circle, np.nan, p)
+        else:
+            inside_circle = rh <= r_lat
+            p = r_lat / np.sqrt(rh**2 - r_lat**2)
+        if corr.k15_vertical_rectangle:
+            inside_rectangle = (np.abs(along_m) < r_lat) & (np.abs(dz) < vo)
+        else:
+            inside_rectangle = np.zeros(rh.shape, dtype=np.bool_)
+
+        if corr.k13_backward_vertical:
+            backward = np.cos(alpha - beta) < 0.0
+        else:
+            backward = (np.sign(along_m) > 0.0) & (np.cos(alpha - beta) < 0.0)
+        mu_v = np.where(backward, (np.pi - chi) - phi, chi - phi)
+        inv_nu_v = (v_f * np.abs(cos_ba)) / v_o
+        p_v = r_v / np.sqrt(r_rv**2 - r_v**2)
+
+        p_dot = vri * (-(p**3) * rh / (r_lat**2))
+        mu_dot = k.course_rate_radps - th_dot
+        p_v_dot = vrc * (-(p_v**3) * r_rv / (r_v**2))
+        mu_v_dot = k.fpa_rate_radps - phi_dot
+        intruder_term = np.divide(k.accel_mps2, v_f, out=np.zeros_like(v_f), where=v_f != 0.0)
+        nudot_over_nu = k.own_accel_mps2 / v_o - intruder_term
+
+        r_viol = rh if corr.o2_cylinder_violation else r
+        violation = (r_viol <= r_lat) & (k.own_z_m > k.z_m - vo) & (k.own_z_m < k.z_m + vo)
+
+    return PlaneGeometry(
+        range_m=r,
+        range_h_m=rh,
+        th_rad=th,
+        th_rate_radps=th_dot,
+        mu_rad=mu,
+        inv_nu=inv_nu,
+        p=p,
+        mu_rate_radps=mu_dot,
+        nudot_over_nu_ps=nudot_over_nu,
+        p_rate_ps=p_dot,
+        phi_rad=phi,
+        phi_rate_radps=phi_dot,
+        mu_v_rad=mu_v,
+        inv_nu_v=inv_nu_v,
+        p_v=p_v,
+        mu_v_rate_radps=mu_v_dot,
+        p_v_rate_ps=p_v_dot,
+        violation=violation,
+        inside_circle=inside_circle,
+        inside_rectangle=inside_rectangle,
+    )

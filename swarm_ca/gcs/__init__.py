@@ -1,0 +1,1 @@
+"""The centralised shell: the ground-station process."""
