@@ -74,8 +74,10 @@ def simulate(scenario: Scenario) -> SimResult:
 
     shape = (k_max + 1, n)
     rec_pos = np.full((k_max + 1, n, 3), np.nan)
-    rec_course, rec_fpa, rec_speed = np.full(shape, np.nan), np.full(shape, np.nan), np.full(
-        shape, np.nan
+    rec_course, rec_fpa, rec_speed = (
+        np.full(shape, np.nan),
+        np.full(shape, np.nan),
+        np.full(shape, np.nan),
     )
     rec_cmd = np.zeros((k_max + 1, n, 3))
     rec_kestrel = np.full((k_max + 1, n, 3), np.nan)
@@ -110,7 +112,7 @@ def simulate(scenario: Scenario) -> SimResult:
             rates = np.stack((cmd[:, 2], cmd[:, 0], cmd[:, 1]), axis=1)
     return SimResult(
         scenario=sc,
-        t_s=np.arange(k_max + 1) * dt,
+        t_s=np.arange(k_max + 1, dtype=np.float64) * dt,
         ids=ids,
         cooperative=coop,
         pos_enu_m=rec_pos,
@@ -148,7 +150,7 @@ def _layer_step(sc: Scenario, ids: IntArray, coop: BoolArray) -> _StepFn:
 
 
 class _ThesisStep(_StepFn):
-    """The thesis-shaped ``mult_uas_aa`` (thesis-exact or corrected), as ``ideal_sim.m`` calls it."""
+    """The thesis-shaped ``mult_uas_aa`` (thesis-exact or corrected), called as ``ideal_sim.m``."""
 
     def __init__(self, sc: Scenario, coop: BoolArray, *, corrected: bool) -> None:
         self._f = MultUasAA(corrected=corrected)
@@ -166,8 +168,17 @@ class _ThesisStep(_StepFn):
     ) -> tuple[FloatArray, FloatArray, BoolArray]:
         c, nc = self._coop, ~self._coop
         p = self._p
-        args = [speed[c], pos[c, 0], pos[c, 1], pos[c, 2], course[c], fpa[c],
-                rates[c, 0], rates[c, 1], rates[c, 2]]
+        args = [
+            speed[c],
+            pos[c, 0],
+            pos[c, 1],
+            pos[c, 2],
+            course[c],
+            fpa[c],
+            rates[c, 0],
+            rates[c, 1],
+            rates[c, 2],
+        ]
         extra = []
         if nc.any():
             z = np.zeros(int(nc.sum()))
@@ -182,8 +193,9 @@ class _ThesisStep(_StepFn):
             cmd[c, 1] = np.asarray(out[1], dtype=float).ravel()
             cmd[c, 2] = np.asarray(out[2], dtype=float).ravel()
             m = int(c.sum())
-            kestrel[c] = np.stack([np.asarray(out[i], dtype=float).ravel()[:m] for i in (3, 4, 5)],
-                                  axis=1)
+            kestrel[c] = np.stack(
+                [np.asarray(out[i], dtype=float).ravel()[:m] for i in (3, 4, 5)], axis=1
+            )
             conflict[c] = np.asarray(out[10], dtype=float).ravel() >= 1
         return cmd, kestrel, conflict
 
@@ -206,8 +218,9 @@ class _ProductionStep(_StepFn):
         rates: FloatArray,
     ) -> tuple[FloatArray, FloatArray, BoolArray]:
         c, nc = self._coop, ~self._coop
-        ac = Traffic.create(self._ids[c], pos[c], speed[c], course[c], fpa[c], rates[c, 0],
-                            rates[c, 1], rates[c, 2])
+        ac = Traffic.create(
+            self._ids[c], pos[c], speed[c], course[c], fpa[c], rates[c, 0], rates[c, 1], rates[c, 2]
+        )
         tr = Traffic.create(self._ids[nc], pos[nc], speed[nc], course[nc], fpa[nc])
         self._memory, d = fleet_step(self._memory, Snapshot(ac, tr), self._p)
         n = course.shape[0]

@@ -181,7 +181,7 @@ def _need(table: Mapping[str, Any], key: str, where: str, kind: type | tuple[typ
     if key not in table:
         raise ScenarioError(f"{where}.{key}: missing")
     value = table[key]
-    if not isinstance(value, kind) or isinstance(value, bool) and kind is not bool:
+    if not isinstance(value, kind) or (isinstance(value, bool) and kind is not bool):
         raise ScenarioError(f"{where}.{key}: expected {kind}, got {value!r}")
     return value
 
@@ -208,8 +208,9 @@ def scenario_from_mapping(data: Mapping[str, Any], *, source: str = "scenario") 
         where = f"{source}: aircraft[{k}]"
         if not isinstance(row, Mapping):
             raise ScenarioError(f"{where}: must be a table")
-        extra = sorted(set(row) - {"id", "position_m", "course_deg", "speed_mps", "fpa_deg",
-                                   "cooperative"})
+        extra = sorted(
+            set(row) - {"id", "position_m", "course_deg", "speed_mps", "fpa_deg", "cooperative"}
+        )
         if extra:
             raise ScenarioError(f"{where}: unknown field(s) {', '.join(extra)}")
         vid = _need(row, "id", where, int)

@@ -26,7 +26,7 @@ def wrap_mpi2pi(angle_rad: FloatArray) -> FloatArray:
     """
     # Adding 0.0 leaves every value unchanged, so the arithmetic form equals the branches.
     a = np.asarray(angle_rad, dtype=np.float64)
-    return (a - TWO_PI * (a > math.pi)) + TWO_PI * (a < -math.pi)
+    return np.asarray((a - TWO_PI * (a > math.pi)) + TWO_PI * (a < -math.pi), dtype=np.float64)
 
 
 def wrap_pos(angle_rad: FloatArray) -> FloatArray:
@@ -56,13 +56,14 @@ def mod_2pi(angle_rad: FloatArray) -> FloatArray:
     """``mod(angle, 2*pi)`` with GNU Octave's semantics, in [0, 2*pi).
 
     Octave computes ``x - y*floor(x/y)`` and returns exactly 0 when ``x/y`` is within one
-    machine epsilon of an integer; the oracle's arc tests depend on both details.
+    machine epsilon (relative) of a non-zero integer; the oracle's arc tests depend on both.
     """
-    x = np.asarray(angle_rad, dtype=np.float64)
-    q = x / TWO_PI
+    q = np.asarray(angle_rad, dtype=np.float64) / TWO_PI
     nearest = np.rint(q)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        near_integer = (nearest != 0.0) & (np.abs((q - nearest) / nearest) < np.finfo(float).eps)
-    out = x - TWO_PI * np.floor(q)
-    out = np.where(near_integer | (x == 0.0), 0.0, out)
+    out = angle_rad - TWO_PI * np.floor(q)
+    near_integer = np.abs(q - nearest) < _EPS * np.abs(nearest)
+    out[near_integer] = 0.0
     return np.asarray(out, dtype=np.float64)
+
+
+_EPS = float(np.finfo(np.float64).eps)

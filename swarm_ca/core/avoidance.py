@@ -39,11 +39,16 @@ from swarm_ca.core.aggregation import (
     sort_by_upper_bound,
     union_arcs,
 )
-from swarm_ca.core.angles import TWO_PI, wrap_mpi2pi
+from swarm_ca.core.angles import TWO_PI, mod_2pi, wrap_mpi2pi
 from swarm_ca.core.cones import Cones, cone_bounds
 from swarm_ca.core.corrections import Corrections
 from swarm_ca.core.guidance import heading_inside, pn_command, select_bound, tie_break
-from swarm_ca.core.planes import PairKinematics, PlaneGeometry, plane_geometry
+from swarm_ca.core.planes import (
+    HorizontalGeometry,
+    PairKinematics,
+    horizontal_geometry,
+    vertical_geometry,
+)
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -67,6 +72,11 @@ class GuidanceOptions:
 
     nav_gain: float = 2.0
     tie_rel_tol: float | None = None
+    skip_clear: bool = False
+    """Skip the aggregation and guidance of own-ships that cannot be in conflict this call
+    (no cone contains the heading in a plane that is not already evading). Exact for the
+    corrected aggregation (a union contains the heading iff a member does); the thesis's merge
+    is not a union, so the thesis layers leave this off."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,7 +131,9 @@ class Decisions:
     listed_h: BoolArray
     """Per pair: the intruder is responsible for the horizontal conflict (corrected K3 rule)."""
     listed_v: BoolArray
-    geometry: PlaneGeometry
+    geometry: HorizontalGeometry
+    inside_rectangle: BoolArray
+    """Per pair: own-ship inside the projected vertical rectangle (K15)."""
     horizontal: PlaneTrace
     vertical: PlaneTrace
     processed: BoolArray
@@ -176,7 +188,7 @@ def _decide(
     corr: Corrections,
     opts: GuidanceOptions,
 ) -> Decisions:
-    geo = plane_geometry(kin, corr)
+    geo = horizontal_geometry(kin, corr)
     n_pairs = seg.shape[0]
     pair_idx = np.arange(n_pairs)
     first_pair = np.searchsorted(seg, np.arange(n_seg), side="left")
@@ -201,31 +213,74 @@ def _decide(
     processed = ~latched[seg] & (pair_idx < first_viol[seg])
     active = ~broken[seg]
 
-    # Rule 2: cones of every pair in both planes at once (rows 0..P-1 horizontal, P..2P-1
-    # vertical); the vertical plane's own-ships are numbered n_seg..2*n_seg-1.
-    cones = cone_bounds(
-        np.concatenate((geo.mu_rad, geo.mu_v_rad)),
-        np.concatenate((geo.inv_nu, geo.inv_nu_v)),
-        np.concatenate((geo.p, geo.p_v)),
-        np.concatenate((geo.mu_rate_radps, geo.mu_v_rate_radps)),
-        np.concatenate((geo.nudot_over_nu_ps, geo.nudot_over_nu_ps)),
-        np.concatenate((geo.p_rate_ps, geo.p_v_rate_ps)),
-        exact_slow_ownship=corr.k10_exact_slow_cone,
-    )
+    # Rule 2: cones of every pair in the horizontal plane, and in the vertical plane for the
+    # own-ships that may still be in conflict. Few pairs: both planes in one call (cheaper than
+    # filtering first; the result is the same).
+    h_in = (geo.mu_rad, geo.inv_nu, geo.p, geo.mu_rate_radps, geo.nudot_over_nu_ps, geo.p_rate_ps)
+    fuse = n_pairs <= _FUSE_MAX_PAIRS or not opts.skip_clear
+    if fuse:
+        v_rows = pair_idx
+        vgeo = vertical_geometry(kin, corr)
+        v_in = (
+            vgeo.mu_v_rad,
+            vgeo.inv_nu_v,
+            vgeo.p_v,
+            vgeo.mu_v_rate_radps,
+            vgeo.nudot_over_nu_ps,
+            vgeo.p_v_rate_ps,
+        )
+        both = cone_bounds(
+            *(np.concatenate((a, b)) for a, b in zip(h_in, v_in, strict=True)),
+            exact_slow_ownship=corr.k10_exact_slow_cone,
+        )
+        cones_h, cones_v = _split(both, n_pairs)
+    else:
+        cones_h = cone_bounds(*h_in, exact_slow_ownship=corr.k10_exact_slow_cone)
     no_h = geo.inside_circle if corr.o2_cylinder_violation else np.zeros(n_pairs, np.bool_)
-    no_cone = np.concatenate((no_h, geo.inside_rectangle))
-    active2 = np.concatenate((active, active))
-    seen = active2 & no_cone
+    seen_h = active & no_h
     if corr.k7_full_circle_conflict:
-        seen |= active2 & ~no_cone & cones.full_circle
+        seen_h |= active & ~no_h & cones_h.full_circle
+    keep_h = _width_filter(cones_h) & (active & ~no_h)[:, None]
+    candidate = ~broken & has_pairs
+    if opts.skip_clear:
+        hit = _contains_heading(cones_h, keep_h, geo.th_rad, alpha[seg])
+        candidate &= (flags.evasion_h == 1) | _any(seg, hit | seen_h, n_seg)
+    if not fuse:
+        v_rows = np.flatnonzero(candidate[seg])
+        vgeo = vertical_geometry(kin.take(v_rows), corr)
+        cones_v = cone_bounds(
+            vgeo.mu_v_rad,
+            vgeo.inv_nu_v,
+            vgeo.p_v,
+            vgeo.mu_v_rate_radps,
+            vgeo.nudot_over_nu_ps,
+            vgeo.p_v_rate_ps,
+            exact_slow_ownship=corr.k10_exact_slow_cone,
+        )
+    no_v = vgeo.inside_rectangle
+    v_seg = seg[v_rows]
+    seen_v = active[v_rows] & no_v
+    if corr.k7_full_circle_conflict:
+        seen_v |= active[v_rows] & ~no_v & cones_v.full_circle
+    keep_v = _width_filter(cones_v) & (active[v_rows] & ~no_v)[:, None]
+    if opts.skip_clear:
+        hit_v = _contains_heading(cones_v, keep_v, vgeo.phi_rad, gamma[v_seg])
+        candidate &= (flags.evasion_v == 1) | _any(v_seg, hit_v | seen_v, n_seg)
+        keep_h &= candidate[seg][:, None]
+        keep_v &= candidate[v_seg][:, None]
+
+    # Both planes in one cone list: rows 0..P-1 are the horizontal pairs and P..2P-1 the
+    # vertical ones; the vertical plane's own-ships are numbered n_seg..2*n_seg-1.
+    seen = np.concatenate((seen_h, np.zeros(n_pairs, np.bool_)))
+    seen[n_pairs + v_rows] = seen_v
     seg2 = np.concatenate((seg, seg + n_seg))
-    cone_list, per_pair = _flatten(
-        cones,
-        active2 & ~no_cone,
-        seg2,
-        np.concatenate((geo.th_rad, geo.phi_rad)),
-        np.concatenate((geo.th_rate_radps, geo.phi_rate_radps)),
+    list_h, per_pair_h = _flatten(cones_h, keep_h, pair_idx, seg, geo.th_rad, geo.th_rate_radps)
+    list_v, per_v = _flatten(
+        cones_v, keep_v, n_pairs + v_rows, v_seg + n_seg, vgeo.phi_rad, vgeo.phi_rate_radps
     )
+    per_pair_v = np.zeros(n_pairs, dtype=np.int64)
+    per_pair_v[v_rows] = per_v
+    cone_list = _concat(list_h, list_v)
 
     # Rules 3-5 in both planes.
     plane = _plane(
@@ -248,19 +303,21 @@ def _decide(
     rate, along, keep = _choose(plane.rate_radps, plane.accel_mps2, plane.cones.seg, 2 * n_seg)
     rate_h, rate_v = rate[:n_seg], rate[n_seg:]
     accel_h, accel_v = along[:n_seg], along[n_seg:]
-    keep_h, keep_v = keep[:n_seg], keep[n_seg:]
+    keep_plane_h, keep_plane_v = keep[:n_seg] & conflict, keep[n_seg:] & conflict
     sin_g = np.sin(gamma)
-    fpa_rate = np.where(keep_v, rate_v - accel_h / speed * sin_g, -accel_h / speed * sin_g)
-    accel = accel_h * np.cos(gamma) + np.where(keep_v, accel_v, 0.0)
+    fpa_rate = np.where(keep[n_seg:], rate_v - accel_h / speed * sin_g, -accel_h / speed * sin_g)
+    accel = accel_h * np.cos(gamma) + np.where(keep[n_seg:], accel_v, 0.0)
 
-    keep_h &= conflict
-    keep_v &= conflict
     listed = np.zeros(2 * n_pairs, dtype=np.bool_)
-    hit = (plane.rate_radps != 0.0) & plane.own_cone_has_heading
-    listed[plane.cones.pair[hit]] = True
+    hit_c = (plane.rate_radps != 0.0) & plane.own_cone_has_heading
+    listed[plane.cones.pair[hit_c]] = True
     listed |= plane.seen
     listed &= np.concatenate((conflict, conflict))[seg2]
 
+    inside_rectangle = np.zeros(n_pairs, dtype=np.bool_)
+    inside_rectangle[v_rows] = no_v
+    defined_v = np.ones(n_pairs, dtype=np.bool_)
+    defined_v[v_rows] = cones_v.defined
     horizontal = plane.cones.seg < n_seg
     return Decisions(
         course_rate_radps=np.where(conflict, rate_h, 0.0),
@@ -268,48 +325,95 @@ def _decide(
         accel_mps2=np.where(conflict, accel, 0.0),
         conflict=conflict,
         violation=violation_out,
-        evasion_h=keep_h.astype(np.int64),
-        evasion_v=keep_v.astype(np.int64),
-        bound_h=np.where(keep_h, plane.bound[:n_seg], 0).astype(np.int64),
-        bound_v=np.where(keep_v, plane.bound[n_seg:], 0).astype(np.int64),
+        evasion_h=keep_plane_h.astype(np.int64),
+        evasion_v=keep_plane_v.astype(np.int64),
+        bound_h=np.where(keep_plane_h, plane.bound[:n_seg], 0).astype(np.int64),
+        bound_v=np.where(keep_plane_v, plane.bound[n_seg:], 0).astype(np.int64),
         listed_h=listed[:n_pairs],
         listed_v=listed[n_pairs:],
         geometry=geo,
-        horizontal=plane.trace(horizontal, per_pair[:n_pairs], 0, 0),
-        vertical=plane.trace(~horizontal, per_pair[n_pairs:], n_seg, n_pairs),
+        inside_rectangle=inside_rectangle,
+        horizontal=plane.trace(horizontal, per_pair_h, 0, 0),
+        vertical=plane.trace(~horizontal, per_pair_v, n_seg, n_pairs),
         processed=processed,
-        cone_defined_h=cones.defined[:n_pairs],
-        cone_defined_v=cones.defined[n_pairs:],
+        cone_defined_h=cones_h.defined,
+        cone_defined_v=defined_v,
     )
+
+
+_FUSE_MAX_PAIRS = 256
+
+
+def _split(c: Cones, n: int) -> tuple[Cones, Cones]:
+    """The first n rows and the rest of a cone computation."""
+    parts = [(getattr(c, f)[:n], getattr(c, f)[n:]) for f in Cones.__dataclass_fields__]
+    return Cones(*(p[0] for p in parts)), Cones(*(p[1] for p in parts))
+
+
+def _any(seg: IntArray, mask: BoolArray, n_seg: int) -> BoolArray:
+    """Per own-ship: some of its pairs have ``mask`` set."""
+    return np.bincount(seg[mask], minlength=n_seg) > 0
+
+
+def _width_filter(cones: Cones) -> BoolArray:
+    """Valid cone slots, dropping cones narrower than 1e-4 rad or wider than 2*pi - 1e-4."""
+    width = np.abs(cones.up_rad - cones.dn_rad)
+    return (
+        (np.arange(2)[None, :] < cones.count[:, None])
+        & (width > _MIN_WIDTH_RAD)
+        & (width < TWO_PI - _MIN_WIDTH_RAD)
+    )
+
+
+_SKIP_MARGIN_RAD = 1e-9
+
+
+def _contains_heading(
+    cones: Cones, keep: BoolArray, los_rad: FloatArray, heading_rad: FloatArray
+) -> BoolArray:
+    """Per pair: one of its kept cones, widened by 1e-9 rad, contains the heading.
+
+    Widening makes the test conservative against the rounding of the aggregation's own test.
+    """
+    los = los_rad[:, None]
+    dn = cones.dn_rad + (los - _SKIP_MARGIN_RAD)
+    width = (cones.up_rad + (los + _SKIP_MARGIN_RAD)) - dn
+    inside = mod_2pi(heading_rad[:, None] - dn) <= mod_2pi(width)
+    return np.asarray((inside & keep).any(axis=1), dtype=np.bool_)
 
 
 def _flatten(
     cones: Cones,
-    usable: BoolArray,
+    keep: BoolArray,
+    pair_ids: IntArray,
     seg: IntArray,
     los_rad: FloatArray,
     los_rate_radps: FloatArray,
 ) -> tuple[ConeList, IntArray]:
-    """Absolute cones (Eqs. (1)-(2)) of the usable pairs, in pair order, after the width filter."""
-    width = np.abs(cones.up_rad - cones.dn_rad)
-    keep = (
-        (np.arange(2)[None, :] < cones.count[:, None])
-        & usable[:, None]
-        & (width > _MIN_WIDTH_RAD)
-        & (width < TWO_PI - _MIN_WIDTH_RAD)
-    )
+    """Absolute cones (Eqs. (1)-(2)) of the kept slots, in pair order."""
     pair, slot = np.nonzero(keep)
     los = los_rad[pair]
     los_rate = los_rate_radps[pair]
     cone_list = ConeList(
         seg=seg[pair],
-        pair=pair,
+        pair=pair_ids[pair],
         up_rad=cones.up_rad[pair, slot] + los,
         dn_rad=cones.dn_rad[pair, slot] + los,
         up_rate_radps=cones.up_rate_radps[pair, slot] + los_rate,
         dn_rate_radps=cones.dn_rate_radps[pair, slot] + los_rate,
     )
     return cone_list, keep.sum(axis=1)
+
+
+def _concat(a: ConeList, b: ConeList) -> ConeList:
+    return ConeList(
+        np.concatenate((a.seg, b.seg)),
+        np.concatenate((a.pair, b.pair)),
+        np.concatenate((a.up_rad, b.up_rad)),
+        np.concatenate((a.dn_rad, b.dn_rad)),
+        np.concatenate((a.up_rate_radps, b.up_rate_radps)),
+        np.concatenate((a.dn_rate_radps, b.dn_rate_radps)),
+    )
 
 
 @dataclass(frozen=True, slots=True)

@@ -337,7 +337,9 @@ class Evaluation:
 
 def _guidance(params: AvoidanceParams) -> GuidanceOptions:
     return GuidanceOptions(
-        nav_gain=params.nav_gain, tie_rel_tol=params.tie_rel_tol if params.tie_rule else None
+        nav_gain=params.nav_gain,
+        tie_rel_tol=params.tie_rel_tol if params.tie_rule else None,
+        skip_clear=True,
     )
 
 
@@ -359,25 +361,24 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
     """
     ac, tr = snap.aircraft, snap.tracks
     n_own = own.shape[0]
+    n_ac = len(ac)
     own_pos = ac.pos_enu_m[own]
     ci, cj = pairs_within(own_pos, ac.pos_enu_m, params.prune_radius_m)
     mask = cj != own[ci]
-    ci, cj = ci[mask], cj[mask]
     ti, tj = pairs_within(own_pos, tr.pos_enu_m, params.prune_radius_m)
-    seg = np.concatenate((ci, ti))
-    kind = np.concatenate((np.zeros(ci.shape[0], np.int64), np.ones(ti.shape[0], np.int64)))
-    target = np.concatenate((cj, tj))
-    # Each own-ship's intruders: aircraft by id, then tracks by id (rows are sorted by id).
-    order = np.lexsort((target, kind, seg))
-    seg, kind, target = seg[order], kind[order], target[order]
+    # Each own-ship's intruders: aircraft by id, then tracks by id (rows are sorted by id), on
+    # one integer key (aircraft rows 0..n_ac-1, track rows after them).
+    n_all = n_ac + len(tr)
+    key = np.concatenate((ci[mask] * n_all + cj[mask], ti * n_all + n_ac + tj))
+    key.sort()
+    seg = key // n_all
+    combined = key % n_all
+    kind = (combined >= n_ac).astype(np.int64)
+    target = np.where(kind == 0, combined, combined - n_ac)
     row = own[seg]
 
     def pick(a_ac: FloatArray, a_tr: FloatArray) -> FloatArray:
-        out = np.empty(seg.shape[0])
-        c = kind == 0
-        out[c] = a_ac[target[c]]
-        out[~c] = a_tr[target[~c]]
-        return out
+        return np.asarray(np.concatenate((a_ac, a_tr))[combined], dtype=np.float64)
 
     def vol(traffic: Traffic, attr: str, default: float) -> FloatArray:
         v = getattr(traffic, attr)
@@ -399,6 +400,7 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
         accel = np.where(static, 0.0, accel)
         course_rate = np.where(static, 0.0, course_rate)
         fpa_rate = np.where(static, 0.0, fpa_rate)
+    pos = np.concatenate((ac.pos_enu_m, tr.pos_enu_m))[combined]
     kin = PairKinematics(
         own_x_m=ac.pos_enu_m[row, 0],
         own_y_m=ac.pos_enu_m[row, 1],
@@ -407,9 +409,9 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
         own_accel_mps2=ac.accel_mps2[row],
         own_course_rad=ac.course_rad[row],
         own_fpa_rad=own_fpa,
-        x_m=pick(ac.pos_enu_m[:, 0], tr.pos_enu_m[:, 0]),
-        y_m=pick(ac.pos_enu_m[:, 1], tr.pos_enu_m[:, 1]),
-        z_m=pick(ac.pos_enu_m[:, 2], tr.pos_enu_m[:, 2]),
+        x_m=pos[:, 0],
+        y_m=pos[:, 1],
+        z_m=pos[:, 2],
         speed_mps=speed,
         accel_mps2=accel,
         course_rad=pick(ac.course_rad, tr.course_rad),

@@ -48,13 +48,20 @@ class PairKinematics:
     r_lat_m: FloatArray
     vo_m: FloatArray
 
+    def take(self, rows: NDArray[np.int64]) -> PairKinematics:
+        """The pairs at ``rows``."""
+        return PairKinematics(*(getattr(self, f)[rows] for f in _PAIR_FIELDS))
+
+
+_PAIR_FIELDS = tuple(PairKinematics.__dataclass_fields__)
+
 
 @dataclass(frozen=True, slots=True)
-class PlaneGeometry:
-    """Cone inputs of every pair in both planes, and the pair's range quantities.
+class HorizontalGeometry:
+    """Cone inputs of every pair in the horizontal plane, and the pair's range quantities.
 
-    ``th`` and ``phi`` are the line-of-sight angles that the cone bounds are measured from
-    (Smith 2009, Eqs. (1)-(2)); ``mu``, ``inv_nu``, ``p`` and their rates feed
+    ``th`` is the line-of-sight angle the cone bounds are measured from (Smith 2009,
+    Eqs. (1)-(2)); ``mu``, ``inv_nu``, ``p`` and their rates feed
     :func:`swarm_ca.core.cones.collision_cone`.
     """
 
@@ -68,153 +75,210 @@ class PlaneGeometry:
     mu_rate_radps: FloatArray
     nudot_over_nu_ps: FloatArray
     p_rate_ps: FloatArray
+    violation: BoolArray
+    """Inside the protected volume (thesis: sphere r <= R and |dz| < VO; O2: the cylinder)."""
+    inside_circle: BoolArray
+    """Horizontally inside R: no horizontal cone (O2); with O2 off this is the complex-p regime."""
+
+
+@dataclass(frozen=True, slots=True)
+class VerticalGeometry:
+    """Cone inputs of pairs in the vertical plane of the own heading (Eq. (3))."""
+
     phi_rad: FloatArray
     phi_rate_radps: FloatArray
     mu_v_rad: FloatArray
     inv_nu_v: FloatArray
     p_v: FloatArray
     mu_v_rate_radps: FloatArray
+    nudot_over_nu_ps: FloatArray
     p_v_rate_ps: FloatArray
-    violation: BoolArray
-    """Inside the protected volume (thesis: sphere r <= R and |dz| < VO; O2: the cylinder)."""
-    inside_circle: BoolArray
-    """Horizontally inside R: no horizontal cone (O2); with O2 off this is the complex-p regime."""
     inside_rectangle: BoolArray
     """Own-ship inside the projected vertical rectangle (K15; only with K15 on)."""
 
 
-def plane_geometry(k: PairKinematics, corr: Corrections) -> PlaneGeometry:
-    """Collision-cone parameters of every pair in the horizontal and the vertical plane.
+@dataclass(frozen=True, slots=True)
+class _Common:
+    alpha: FloatArray
+    gamma: FloatArray
+    beta: FloatArray
+    chi: FloatArray
+    dx: FloatArray
+    dy: FloatArray
+    dz: FloatArray
+    rh: FloatArray
+    vx_o: FloatArray
+    vy_o: FloatArray
+    vz_o: FloatArray
+    vx_f: FloatArray
+    vy_f: FloatArray
+    vz_f: FloatArray
+    nudot_over_nu: FloatArray
 
-    Parameters
-    ----------
-    k : PairKinematics
-        The pairs.
-    corr : Corrections
-        K2, K13, K15 and O2 change this stage.
 
-    Returns
-    -------
-    PlaneGeometry
-
-    References
-    ----------
-    Smith 2009, Ch. III Eq. (3) and App. H ``cc_pn_aa`` (up to "Collision Check").
-    """
-    r_lat = k.r_lat_m
-    vo = k.vo_m
+def _common(k: PairKinematics) -> _Common:
     alpha = wrap_mpi2pi(k.own_course_rad)
     gamma = wrap_mpi2pi(k.own_fpa_rad)
     beta = wrap_mpi2pi(k.course_rad)
     chi = wrap_mpi2pi(k.fpa_rad)
     v_o = k.own_speed_mps
     v_f = k.speed_mps
-    with np.errstate(all="ignore"):
-        cos_a, sin_a = np.cos(alpha), np.sin(alpha)
-        cos_g = np.cos(gamma)
-        vx_o = v_o * cos_a * cos_g
-        vy_o = v_o * sin_a * cos_g
-        vz_o = v_o * np.sin(gamma)
-        vx_f = v_f * np.cos(beta) * np.cos(chi)
-        vy_f = v_f * np.sin(beta) * np.cos(chi)
-        vz_f = v_f * np.sin(chi)
+    cos_g = np.cos(gamma)
+    cos_c = np.cos(chi)
+    dx = k.x_m - k.own_x_m
+    dy = k.y_m - k.own_y_m
+    intruder_term = np.divide(k.accel_mps2, v_f, out=np.zeros_like(v_f), where=v_f != 0.0)
+    return _Common(
+        alpha=alpha,
+        gamma=gamma,
+        beta=beta,
+        chi=chi,
+        dx=dx,
+        dy=dy,
+        dz=k.z_m - k.own_z_m,
+        rh=np.sqrt(dy**2 + dx**2),
+        vx_o=v_o * np.cos(alpha) * cos_g,
+        vy_o=v_o * np.sin(alpha) * cos_g,
+        vz_o=v_o * np.sin(gamma),
+        vx_f=v_f * np.cos(beta) * cos_c,
+        vy_f=v_f * np.sin(beta) * cos_c,
+        vz_f=v_f * np.sin(chi),
+        nudot_over_nu=k.own_accel_mps2 / v_o - intruder_term,
+    )
 
-        dx = k.x_m - k.own_x_m
-        dy = k.y_m - k.own_y_m
-        dz = k.z_m - k.own_z_m
-        r = np.sqrt(dz**2 + dy**2 + dx**2)
-        rh = np.sqrt(dy**2 + dx**2)
-        th = np.arctan2(dy, dx)
-        phii_ = np.arctan2(dz, np.cos(th) * dx + np.sin(th) * dy)
-        along_m = cos_a * dx + sin_a * dy
-        phii = np.arctan2(dz, along_m)
-        # Relative velocity along the line of sight.
-        vri = v_f * np.cos(beta - th) * np.cos(chi - phii_) - v_o * np.cos(alpha - th) * np.cos(
-            gamma - phii_
-        )
 
-        # Vertical plane: lines of sight to the protruding corners of the projected rectangle.
-        r_rv = np.sqrt(dz**2 + along_m**2)
-        rs = r_rv * np.sin(phii)
-        rc = r_rv * np.cos(phii)
-        above = dz >= vo
-        level = (dz < vo) & (dz > -vo)
-        phi_low = np.arctan2(rs - vo, np.where(above, rc + r_lat, rc - r_lat))
-        phi_high = np.arctan2(rs + vo, np.where(above | level, rc - r_lat, rc + r_lat))
-        psi_v = phi_high - phi_low
-        r_v = r_rv * np.sin(psi_v / 2.0)
-        mid = phi_low + psi_v / 2.0
-        x_ccv = r_rv * np.abs(np.cos(mid)) * cos_a * np.sign(along_m)
-        y_ccv = r_rv * np.abs(np.cos(mid)) * sin_a * np.sign(along_m)
-        z_ccv = r_rv * np.sin(mid)
-        phic = np.arctan2(z_ccv, cos_a * x_ccv + sin_a * y_ccv)
-        cos_ba = np.cos(beta - alpha)
-        vrc = v_f * cos_ba * np.cos(chi - phic) - v_o * np.cos(alpha - alpha) * np.cos(gamma - phic)
+def horizontal_geometry(k: PairKinematics, corr: Corrections) -> HorizontalGeometry:
+    """Collision-cone parameters of every pair in the horizontal plane.
 
-        dvx = vx_f - vx_o
-        dvy = vy_f - vy_o
-        th_dot = (dvy * dx - dvx * dy) / (dx**2 + dy**2)
-        th_dot = np.where(rh > 0.0, th_dot, 0.0)
-        phi = phic
-        den = np.maximum(1e-6, rh**2 + dz**2)
-        if corr.k2_los_elevation_rate:
-            # d/dt atan2(dz, h) needs the horizontal range rate, not the relative speed.
-            h_rate = np.where(rh > 0.0, (dx * dvx + dy * dvy) / rh, 0.0)
-        else:
-            h_rate = np.sqrt(dvx**2 + dvy**2)
-        phi_dot = ((vz_f - vz_o) * rh - h_rate * dz) / den
+    The caller sets numpy's floating-point error state (``np.errstate(all="ignore")``): the
+    thesis divides by zero on purpose where a quantity is unused.
 
-        mu = beta - th
-        inv_nu = (v_f * np.cos(chi)) / (v_o * cos_g)
-        if corr.o2_cylinder_violation:
-            inside_circle = rh <= r_lat
-            p = r_lat / np.sqrt(np.maximum(rh**2 - r_lat**2, 0.0))
-            p = np.where(inside_circle, np.nan, p)
-        else:
-            inside_circle = rh <= r_lat
-            p = r_lat / np.sqrt(rh**2 - r_lat**2)
-        if corr.k15_vertical_rectangle:
-            inside_rectangle = (np.abs(along_m) < r_lat) & (np.abs(dz) < vo)
-        else:
-            inside_rectangle = np.zeros(rh.shape, dtype=np.bool_)
-
-        if corr.k13_backward_vertical:
-            backward = np.cos(alpha - beta) < 0.0
-        else:
-            backward = (np.sign(along_m) > 0.0) & (np.cos(alpha - beta) < 0.0)
-        mu_v = np.where(backward, (np.pi - chi) - phi, chi - phi)
-        inv_nu_v = (v_f * np.abs(cos_ba)) / v_o
-        p_v = r_v / np.sqrt(r_rv**2 - r_v**2)
-
-        p_dot = vri * (-(p**3) * rh / (r_lat**2))
-        mu_dot = k.course_rate_radps - th_dot
-        p_v_dot = vrc * (-(p_v**3) * r_rv / (r_v**2))
-        mu_v_dot = k.fpa_rate_radps - phi_dot
-        intruder_term = np.divide(k.accel_mps2, v_f, out=np.zeros_like(v_f), where=v_f != 0.0)
-        nudot_over_nu = k.own_accel_mps2 / v_o - intruder_term
-
-        r_viol = rh if corr.o2_cylinder_violation else r
-        violation = (r_viol <= r_lat) & (k.own_z_m > k.z_m - vo) & (k.own_z_m < k.z_m + vo)
-
-    return PlaneGeometry(
+    References
+    ----------
+    Smith 2009, App. H ``cc_pn_aa`` (up to "Collision Check").
+    """
+    c = _common(k)
+    r_lat, vo = k.r_lat_m, k.vo_m
+    dx, dy, dz, rh = c.dx, c.dy, c.dz, c.rh
+    r = np.sqrt(dz**2 + dy**2 + dx**2)
+    th = np.arctan2(dy, dx)
+    cos_th, sin_th = np.cos(th), np.sin(th)
+    phii_ = np.arctan2(dz, cos_th * dx + sin_th * dy)
+    # Relative velocity along the line of sight.
+    vri = k.speed_mps * np.cos(c.beta - th) * np.cos(c.chi - phii_) - k.own_speed_mps * np.cos(
+        c.alpha - th
+    ) * np.cos(c.gamma - phii_)
+    th_dot = ((c.vy_f - c.vy_o) * dx - (c.vx_f - c.vx_o) * dy) / (dx**2 + dy**2)
+    th_dot = np.where(rh > 0.0, th_dot, 0.0)
+    inside_circle = rh <= r_lat
+    if corr.o2_cylinder_violation:
+        p = r_lat / np.sqrt(np.maximum(rh**2 - r_lat**2, 0.0))
+        p = np.where(inside_circle, np.nan, p)
+    else:
+        p = r_lat / np.sqrt(rh**2 - r_lat**2)
+    r_viol = rh if corr.o2_cylinder_violation else r
+    violation = (r_viol <= r_lat) & (k.own_z_m > k.z_m - vo) & (k.own_z_m < k.z_m + vo)
+    return HorizontalGeometry(
         range_m=r,
         range_h_m=rh,
         th_rad=th,
         th_rate_radps=th_dot,
-        mu_rad=mu,
-        inv_nu=inv_nu,
+        mu_rad=c.beta - th,
+        inv_nu=(k.speed_mps * np.cos(c.chi)) / (k.own_speed_mps * np.cos(c.gamma)),
         p=p,
-        mu_rate_radps=mu_dot,
-        nudot_over_nu_ps=nudot_over_nu,
-        p_rate_ps=p_dot,
-        phi_rad=phi,
-        phi_rate_radps=phi_dot,
-        mu_v_rad=mu_v,
-        inv_nu_v=inv_nu_v,
-        p_v=p_v,
-        mu_v_rate_radps=mu_v_dot,
-        p_v_rate_ps=p_v_dot,
+        mu_rate_radps=k.course_rate_radps - th_dot,
+        nudot_over_nu_ps=c.nudot_over_nu,
+        p_rate_ps=vri * (-(p**3) * rh / (r_lat**2)),
         violation=violation,
         inside_circle=inside_circle,
+    )
+
+
+def vertical_geometry(k: PairKinematics, corr: Corrections) -> VerticalGeometry:
+    """Collision-cone parameters of every pair in the vertical plane of the own heading.
+
+    The protected cylinder appears there as a rectangle; it is replaced by the circle tangent to
+    the lines through its protruding corners, of radius Rv = r sin(psi_v / 2) (Eq. (3)). The
+    caller sets numpy's floating-point error state.
+
+    References
+    ----------
+    Smith 2009, Ch. III Eq. (3) and App. H ``cc_pn_aa`` ("Vertical collision circle").
+    """
+    c = _common(k)
+    r_lat, vo = k.r_lat_m, k.vo_m
+    dx, dy, dz, rh = c.dx, c.dy, c.dz, c.rh
+    alpha, gamma, beta, chi = c.alpha, c.gamma, c.beta, c.chi
+    cos_a, sin_a = np.cos(alpha), np.sin(alpha)
+    along_m = cos_a * dx + sin_a * dy
+    phii = np.arctan2(dz, along_m)
+    r_rv = np.sqrt(dz**2 + along_m**2)
+    rs = r_rv * np.sin(phii)
+    rc = r_rv * np.cos(phii)
+    above = dz >= vo
+    level = (dz < vo) & (dz > -vo)
+    # Lines of sight to the protruding corners of the projected rectangle.
+    phi_low = np.arctan2(rs - vo, np.where(above, rc + r_lat, rc - r_lat))
+    phi_high = np.arctan2(rs + vo, np.where(above | level, rc - r_lat, rc + r_lat))
+    psi_v = phi_high - phi_low
+    r_v = r_rv * np.sin(psi_v / 2.0)
+    mid = phi_low + psi_v / 2.0
+    x_ccv = r_rv * np.abs(np.cos(mid)) * cos_a * np.sign(along_m)
+    y_ccv = r_rv * np.abs(np.cos(mid)) * sin_a * np.sign(along_m)
+    z_ccv = r_rv * np.sin(mid)
+    phi = np.arctan2(z_ccv, cos_a * x_ccv + sin_a * y_ccv)
+    v_f, v_o = k.speed_mps, k.own_speed_mps
+    cos_ba = np.cos(beta - alpha)
+    vrc = v_f * cos_ba * np.cos(chi - phi) - v_o * np.cos(alpha - alpha) * np.cos(gamma - phi)
+    den = np.maximum(1e-6, rh**2 + dz**2)
+    dvx, dvy = c.vx_f - c.vx_o, c.vy_f - c.vy_o
+    if corr.k2_los_elevation_rate:
+        # d/dt atan2(dz, h) needs the horizontal range rate, not the relative speed.
+        h_rate = np.where(rh > 0.0, (dx * dvx + dy * dvy) / rh, 0.0)
+    else:
+        h_rate = np.sqrt(dvx**2 + dvy**2)
+    phi_dot = ((c.vz_f - c.vz_o) * rh - h_rate * dz) / den
+    if corr.k15_vertical_rectangle:
+        inside_rectangle = (np.abs(along_m) < r_lat) & (np.abs(dz) < vo)
+    else:
+        inside_rectangle = np.zeros(rh.shape, dtype=np.bool_)
+    if corr.k13_backward_vertical:
+        backward = np.cos(alpha - beta) < 0.0
+    else:
+        backward = (np.sign(along_m) > 0.0) & (np.cos(alpha - beta) < 0.0)
+    p_v = r_v / np.sqrt(r_rv**2 - r_v**2)
+    return VerticalGeometry(
+        phi_rad=phi,
+        phi_rate_radps=phi_dot,
+        mu_v_rad=np.where(backward, (np.pi - chi) - phi, chi - phi),
+        inv_nu_v=(v_f * np.abs(cos_ba)) / v_o,
+        p_v=p_v,
+        mu_v_rate_radps=k.fpa_rate_radps - phi_dot,
+        nudot_over_nu_ps=c.nudot_over_nu,
+        p_v_rate_ps=vrc * (-(p_v**3) * r_rv / (r_v**2)),
         inside_rectangle=inside_rectangle,
     )
+
+
+@dataclass(frozen=True, slots=True)
+class PlaneGeometry:
+    """Both planes' cone inputs of every pair.
+
+    The fields are those of :class:`HorizontalGeometry` and :class:`VerticalGeometry`.
+    """
+
+    horizontal: HorizontalGeometry
+    vertical: VerticalGeometry
+
+    def __getattr__(self, name: str) -> FloatArray:
+        for part in (self.horizontal, self.vertical):
+            if name in type(part).__dataclass_fields__:
+                value: FloatArray = getattr(part, name)
+                return value
+        raise AttributeError(name)
+
+
+def plane_geometry(k: PairKinematics, corr: Corrections) -> PlaneGeometry:
+    """Both planes' geometry of every pair (a convenience for inspection and tests)."""
+    with np.errstate(all="ignore"):
+        return PlaneGeometry(horizontal_geometry(k, corr), vertical_geometry(k, corr))

@@ -59,8 +59,12 @@ def pairs_within(
     query = np.repeat(np.arange(m * 9) // 9, counts)
     first = np.repeat(start - (np.cumsum(counts) - counts), counts)
     target = order[first + np.arange(total)]
-    d = target_pos_m[target] - query_pos_m[query]
-    near = np.einsum("ij,ij->i", d, d) <= radius_m * radius_m
-    query, target = query[near], target[near]
-    srt = np.lexsort((target, query))
-    return query[srt].astype(np.int64), target[srt].astype(np.int64)
+    d2 = np.zeros(total)
+    for axis in range(3):
+        d = target_pos_m[:, axis][target] - query_pos_m[:, axis][query]
+        d2 += d * d
+    near = d2 <= radius_m * radius_m
+    # Sort by (query, target) on one integer key: cheaper than a lexicographic sort.
+    key = query[near].astype(np.int64) * n + target[near]
+    key.sort()
+    return key // n, key % n

@@ -122,7 +122,7 @@ def _check_errors(d: Decisions, kin: PairKinematics, seg: IntArray, corr: Correc
                 "p = R/sqrt(rh^2 - R^2) is not real"
             )
     used_h = processed & ~(geo.inside_circle if corr.o2_cylinder_violation else False)
-    used_v = processed & ~geo.inside_rectangle
+    used_v = processed & ~d.inside_rectangle
     bad = (used_h & ~d.cone_defined_h) | (used_v & ~d.cone_defined_v)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
