@@ -77,6 +77,10 @@ class GuidanceOptions:
     (no cone contains the heading in a plane that is not already evading). Exact for the
     corrected aggregation (a union contains the heading iff a member does); the thesis's merge
     is not a union, so the thesis layers leave this off."""
+    screen_range_m: float | None = None
+    """With ``skip_clear``: also skip own-ships whose cones that contain the heading all belong
+    to intruders at least this far (the DMAX gate, CORRECTIONS K4, would cancel their command).
+    Their decision before the gate then reads "clear"; after the gate it is unchanged."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -177,7 +181,164 @@ def decide(
     Smith 2009, Ch. III, Tables 3-1/3-2, Eqs. (1)-(7); App. H ``cc_pn_aa``.
     """
     with np.errstate(all="ignore"):
+        if not opts.skip_clear or not seg.shape[0]:
+            return _decide(kin, seg, n_seg, flags, corr, opts)
+        return _decide_screened(kin, seg, n_seg, flags, corr, opts)
+
+
+def _decide_screened(
+    kin: PairKinematics,
+    seg: IntArray,
+    n_seg: int,
+    flags: OwnFlags,
+    corr: Corrections,
+    opts: GuidanceOptions,
+) -> Decisions:
+    """:func:`_decide` on the own-ships that may be in conflict; the others are clear.
+
+    An own-ship whose heading lies in no intruder's horizontal cone, that is not horizontally
+    inside an intruder's circle and was not evading horizontally cannot be in conflict this
+    call (rule 5: conflict needs both planes evading). Whether the heading lies in the cone is
+    decided without the cone: by definition of the collision cone it does iff the relative
+    velocity closes on the intruder (Vr < 0) within the protection circle (|Vtheta| <= -p Vr),
+    which the exact cone (K10) reproduces in every branch (CORRECTIONS K10 evidence). The test
+    is widened by a small margin, so it can only let through own-ships that then decide "clear".
+    """
+    n_pairs = seg.shape[0]
+    alpha = wrap_mpi2pi(kin.own_course_rad)
+    gamma = wrap_mpi2pi(kin.own_fpa_rad)
+    beta = wrap_mpi2pi(kin.course_rad)
+    chi = wrap_mpi2pi(kin.fpa_rad)
+    h_o = kin.own_speed_mps * np.cos(gamma)
+    h_f = kin.speed_mps * np.cos(chi)
+    dvx = h_f * np.cos(beta) - h_o * np.cos(alpha)
+    dvy = h_f * np.sin(beta) - h_o * np.sin(alpha)
+    dx = kin.x_m - kin.own_x_m
+    dy = kin.y_m - kin.own_y_m
+    dz = kin.z_m - kin.own_z_m
+    rh2 = dx * dx + dy * dy
+    r_lat2 = kin.r_lat_m * kin.r_lat_m
+    closing = dx * dvx + dy * dvy  # rh * Vr
+    crossing = dx * dvy - dy * dvx  # rh * Vtheta
+    tol = _SCREEN_TOL * (np.sqrt(rh2) * (h_o + h_f) + 1.0)
+    hit = (closing <= tol) & (
+        crossing * crossing * (rh2 - r_lat2) <= r_lat2 * closing * closing * (1.0 + 1e-6) + tol**2
+    )
+    inside_circle = rh2 <= r_lat2
+    hit |= inside_circle
+    if opts.screen_range_m is not None:
+        hit &= rh2 + dz * dz < opts.screen_range_m**2
+    candidate = (flags.evasion_h == 1) | (np.bincount(seg[hit], minlength=n_seg) > 0)
+    if candidate.all():
         return _decide(kin, seg, n_seg, flags, corr, opts)
+
+    # Violation (rule 1) for every own-ship, as _decide computes it.
+    r_viol2 = rh2 if corr.o2_cylinder_violation else rh2 + dz * dz
+    viol = (r_viol2 <= r_lat2) & (kin.own_z_m > kin.z_m - kin.vo_m) & (
+        kin.own_z_m < kin.z_m + kin.vo_m
+    )
+    pair_idx = np.arange(n_pairs)
+    first_viol = np.full(n_seg, n_pairs, dtype=np.int64)
+    np.minimum.at(first_viol, seg[viol], pair_idx[viol])
+    first_pair = np.minimum(np.searchsorted(seg, np.arange(n_seg)), n_pairs - 1)
+    latched = flags.violation == 1
+    has_pairs = np.bincount(seg, minlength=n_seg) > 0
+    violation_out = np.where(
+        latched, has_pairs & viol[first_pair], first_viol < n_pairs
+    ).astype(np.int64)
+
+    segs = np.flatnonzero(candidate)
+    rows = np.flatnonzero(candidate[seg])
+    renum = np.cumsum(candidate) - 1
+    sub = _decide(
+        kin.take(rows),
+        renum[seg[rows]],
+        segs.shape[0],
+        OwnFlags(*(getattr(flags, f)[segs] for f in OwnFlags.__dataclass_fields__)),
+        corr,
+        opts,
+    )
+
+    def per_seg(values: FloatArray | IntArray, fill: float | int) -> FloatArray | IntArray:
+        out = np.full(n_seg, fill, dtype=values.dtype)
+        out[segs] = values
+        return out
+
+    def per_pair(values: BoolArray, fill: bool) -> BoolArray:
+        out = np.full(n_pairs, fill, dtype=np.bool_)
+        out[rows] = values
+        return out
+
+    violation = violation_out.copy()
+    violation[segs] = sub.violation
+    r = np.sqrt(rh2 + dz * dz)
+    geometry = replace_geometry(sub.geometry, rows, n_pairs, r, np.sqrt(rh2), viol,
+                                inside_circle)
+    return Decisions(
+        course_rate_radps=per_seg(sub.course_rate_radps, 0.0),
+        fpa_rate_radps=per_seg(sub.fpa_rate_radps, 0.0),
+        accel_mps2=per_seg(sub.accel_mps2, 0.0),
+        conflict=per_seg(sub.conflict, False),
+        violation=violation,
+        evasion_h=per_seg(sub.evasion_h, 0),
+        evasion_v=per_seg(sub.evasion_v, 0),
+        bound_h=per_seg(sub.bound_h, 0),
+        bound_v=per_seg(sub.bound_v, 0),
+        listed_h=per_pair(sub.listed_h, False),
+        listed_v=per_pair(sub.listed_v, False),
+        geometry=geometry,
+        inside_rectangle=per_pair(sub.inside_rectangle, False),
+        horizontal=_renumber(sub.horizontal, segs, rows, n_pairs),
+        vertical=_renumber(sub.vertical, segs, rows, n_pairs),
+        processed=per_pair(sub.processed, False) | (~candidate[seg] & ~latched[seg]
+                                                   & (pair_idx < first_viol[seg])),
+        cone_defined_h=per_pair(sub.cone_defined_h, True),
+        cone_defined_v=per_pair(sub.cone_defined_v, True),
+    )
+
+
+_SCREEN_TOL = 1e-9
+
+
+def _renumber(trace: PlaneTrace, segs: IntArray, rows: IntArray, n_pairs: int) -> PlaneTrace:
+    """A sub-problem's plane trace in the numbering of the whole problem."""
+    c = trace.cones
+    per_pair = np.zeros(n_pairs, dtype=np.int64)
+    per_pair[rows] = trace.cones_per_pair
+    conflict = np.zeros(n_pairs, dtype=np.bool_)
+    conflict[rows] = trace.plane_conflict
+    return PlaneTrace(
+        ConeList(segs[c.seg], rows[c.pair], c.up_rad, c.dn_rad, c.up_rate_radps,
+                 c.dn_rate_radps),
+        trace.rate_radps,
+        trace.accel_mps2,
+        trace.own_cone_has_heading,
+        per_pair,
+        conflict,
+    )
+
+
+def replace_geometry(
+    sub: HorizontalGeometry,
+    rows: IntArray,
+    n_pairs: int,
+    range_m: FloatArray,
+    range_h_m: FloatArray,
+    violation: BoolArray,
+    inside_circle: BoolArray,
+) -> HorizontalGeometry:
+    """Horizontal geometry of every pair: the sub-problem's rows, ranges elsewhere."""
+    fields = {}
+    for name in HorizontalGeometry.__dataclass_fields__:
+        part = getattr(sub, name)
+        full = np.full(n_pairs, np.nan) if part.dtype != np.bool_ else np.zeros(n_pairs, bool)
+        full[rows] = part
+        fields[name] = full
+    fields["range_m"] = range_m
+    fields["range_h_m"] = range_h_m
+    fields["violation"] = violation
+    fields["inside_circle"] = inside_circle
+    return HorizontalGeometry(**fields)
 
 
 def _decide(

@@ -26,6 +26,7 @@ BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
 
 PI = math.pi
+_COS_HALF_PI = math.cos(math.pi / 2.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -206,14 +207,19 @@ def _half_cone(
     N2x is the arc where sin(eta + zeta) >= A/nu: [asin(A/nu) - zeta, +-pi - asin(A/nu) - zeta]
     (+pi for A/nu >= 0, -pi below), the whole circle (2*pi, 0) for A/nu <= -1, empty above 1.
     """
+    # The listing recomputes asin(A/nu) as +-pi - up - zeta and dn + zeta before taking tan and
+    # cos of it; the closed forms tan(asin x) = x / sqrt(1 - x^2), cos(asin x) = sqrt(1 - x^2)
+    # are the same quantities without the rounding of the detour through pi.
     side = np.where(a >= 0.0, PI, -PI)
     dn = asin_a - zeta
     up = side - asin_a - zeta
-    far = side - up - zeta
-    a_term = a_dot * inv_nu
-    up_dot = np.tan(far) * nudot_over_nu - a_term / np.cos(far) - zeta_dot
-    near = dn + zeta
-    dn_dot = a_term / np.cos(near) - np.tan(near) * nudot_over_nu - zeta_dot
+    # (1 - a)(1 + a) keeps the precision near tangency (|A/nu| -> 1); the floor is cos(pi/2) in
+    # floating point, what the listing divides by at exact tangency.
+    cos_asin = np.maximum(np.sqrt((1.0 - a) * (1.0 + a)), _COS_HALF_PI)
+    a_term = a_dot * inv_nu / cos_asin
+    tan_term = a / cos_asin * nudot_over_nu
+    up_dot = tan_term - a_term - zeta_dot
+    dn_dot = a_term - tan_term - zeta_dot
     whole = a <= -1.0
     if whole.any():
         up = np.where(whole, TWO_PI, up)

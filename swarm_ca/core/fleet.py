@@ -340,6 +340,7 @@ def _guidance(params: AvoidanceParams) -> GuidanceOptions:
         nav_gain=params.nav_gain,
         tie_rel_tol=params.tie_rel_tol if params.tie_rule else None,
         skip_clear=True,
+        screen_range_m=params.dmax_m,
     )
 
 

@@ -14,6 +14,9 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
+_BRUTE_FORCE_PAIRS = 4096
+
+
 def pairs_within(
     query_pos_m: FloatArray, target_pos_m: FloatArray, radius_m: float | None
 ) -> tuple[IntArray, IntArray]:
@@ -38,6 +41,11 @@ def pairs_within(
         return empty, empty
     if radius_m is None:
         return np.repeat(np.arange(m), n), np.tile(np.arange(n), m)
+    if m * n <= _BRUTE_FORCE_PAIRS:
+        # Few candidates: every distance directly (the same pairs, in the same order).
+        d = target_pos_m[None, :, :] - query_pos_m[:, None, :]
+        i, j = np.nonzero(np.einsum("ijk,ijk->ij", d, d) <= radius_m * radius_m)
+        return i.astype(np.int64), j.astype(np.int64)
     cq = np.floor(query_pos_m[:, :2] / radius_m).astype(np.int64)
     ct = np.floor(target_pos_m[:, :2] / radius_m).astype(np.int64)
     lo = np.minimum(cq.min(axis=0), ct.min(axis=0)) - 1
