@@ -13,8 +13,29 @@ def _scenarios(argv: Sequence[str]) -> int:
     return scenarios_main(argv)
 
 
+def _agent(argv: Sequence[str]) -> int:
+    from swarm_ca.agent.cli import main as agent_main
+
+    return agent_main(argv)
+
+
+def _replay(argv: Sequence[str]) -> int:
+    from swarm_ca.agent.replay import main as replay_main
+
+    return replay_main(argv)
+
+
+def _router(argv: Sequence[str]) -> int:
+    from swarm_ca.io.router import main as router_main
+
+    return router_main(argv)
+
+
 COMMANDS: dict[str, tuple[str, Callable[[Sequence[str]], int]]] = {
     "scenarios": ("fly the thesis's ideal encounters (or a file) and report", _scenarios),
+    "agent": ("run one aircraft's avoidance agent (MAVLink + Zenoh)", _agent),
+    "replay": ("re-run an agent's decisions from its tick log", _replay),
+    "router": ("run a Zenoh router for the swarm bus", _router),
 }
 
 

@@ -28,6 +28,7 @@ Rules of the decision (per own-ship, in this order; they restate the listing):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,6 +47,7 @@ from swarm_ca.core.guidance import heading_inside, pn_command, select_bound, tie
 from swarm_ca.core.planes import (
     HorizontalGeometry,
     PairKinematics,
+    common_terms,
     horizontal_geometry,
     vertical_geometry,
 )
@@ -181,6 +183,7 @@ def decide(
     Smith 2009, Ch. III, Tables 3-1/3-2, Eqs. (1)-(7); App. H ``cc_pn_aa``.
     """
     with np.errstate(all="ignore"):
+        kin = kin.wrapped()
         if not opts.skip_clear or not seg.shape[0]:
             return _decide(kin, seg, n_seg, flags, corr, opts)
         return _decide_screened(kin, seg, n_seg, flags, corr, opts)
@@ -205,10 +208,8 @@ def _decide_screened(
     is widened by a small margin, so it can only let through own-ships that then decide "clear".
     """
     n_pairs = seg.shape[0]
-    alpha = wrap_mpi2pi(kin.own_course_rad)
-    gamma = wrap_mpi2pi(kin.own_fpa_rad)
-    beta = wrap_mpi2pi(kin.course_rad)
-    chi = wrap_mpi2pi(kin.fpa_rad)
+    alpha, gamma = kin.own_course_rad, kin.own_fpa_rad
+    beta, chi = kin.course_rad, kin.fpa_rad
     h_o = kin.own_speed_mps * np.cos(gamma)
     h_f = kin.speed_mps * np.cos(chi)
     dvx = h_f * np.cos(beta) - h_o * np.cos(alpha)
@@ -234,8 +235,10 @@ def _decide_screened(
 
     # Violation (rule 1) for every own-ship, as _decide computes it.
     r_viol2 = rh2 if corr.o2_cylinder_violation else rh2 + dz * dz
-    viol = (r_viol2 <= r_lat2) & (kin.own_z_m > kin.z_m - kin.vo_m) & (
-        kin.own_z_m < kin.z_m + kin.vo_m
+    viol = (
+        (r_viol2 <= r_lat2)
+        & (kin.own_z_m > kin.z_m - kin.vo_m)
+        & (kin.own_z_m < kin.z_m + kin.vo_m)
     )
     pair_idx = np.arange(n_pairs)
     first_viol = np.full(n_seg, n_pairs, dtype=np.int64)
@@ -243,9 +246,9 @@ def _decide_screened(
     first_pair = np.minimum(np.searchsorted(seg, np.arange(n_seg)), n_pairs - 1)
     latched = flags.violation == 1
     has_pairs = np.bincount(seg, minlength=n_seg) > 0
-    violation_out = np.where(
-        latched, has_pairs & viol[first_pair], first_viol < n_pairs
-    ).astype(np.int64)
+    violation_out = np.where(latched, has_pairs & viol[first_pair], first_viol < n_pairs).astype(
+        np.int64
+    )
 
     segs = np.flatnonzero(candidate)
     rows = np.flatnonzero(candidate[seg])
@@ -259,7 +262,7 @@ def _decide_screened(
         opts,
     )
 
-    def per_seg(values: FloatArray | IntArray, fill: float | int) -> FloatArray | IntArray:
+    def per_seg(values: _A, fill: float) -> _A:
         out = np.full(n_seg, fill, dtype=values.dtype)
         out[segs] = values
         return out
@@ -272,8 +275,7 @@ def _decide_screened(
     violation = violation_out.copy()
     violation[segs] = sub.violation
     r = np.sqrt(rh2 + dz * dz)
-    geometry = replace_geometry(sub.geometry, rows, n_pairs, r, np.sqrt(rh2), viol,
-                                inside_circle)
+    geometry = replace_geometry(sub.geometry, rows, n_pairs, r, np.sqrt(rh2), viol, inside_circle)
     return Decisions(
         course_rate_radps=per_seg(sub.course_rate_radps, 0.0),
         fpa_rate_radps=per_seg(sub.fpa_rate_radps, 0.0),
@@ -290,14 +292,15 @@ def _decide_screened(
         inside_rectangle=per_pair(sub.inside_rectangle, False),
         horizontal=_renumber(sub.horizontal, segs, rows, n_pairs),
         vertical=_renumber(sub.vertical, segs, rows, n_pairs),
-        processed=per_pair(sub.processed, False) | (~candidate[seg] & ~latched[seg]
-                                                   & (pair_idx < first_viol[seg])),
+        processed=per_pair(sub.processed, False)
+        | (~candidate[seg] & ~latched[seg] & (pair_idx < first_viol[seg])),
         cone_defined_h=per_pair(sub.cone_defined_h, True),
         cone_defined_v=per_pair(sub.cone_defined_v, True),
     )
 
 
 _SCREEN_TOL = 1e-9
+_A = TypeVar("_A", FloatArray, IntArray, BoolArray)
 
 
 def _renumber(trace: PlaneTrace, segs: IntArray, rows: IntArray, n_pairs: int) -> PlaneTrace:
@@ -308,8 +311,7 @@ def _renumber(trace: PlaneTrace, segs: IntArray, rows: IntArray, n_pairs: int) -
     conflict = np.zeros(n_pairs, dtype=np.bool_)
     conflict[rows] = trace.plane_conflict
     return PlaneTrace(
-        ConeList(segs[c.seg], rows[c.pair], c.up_rad, c.dn_rad, c.up_rate_radps,
-                 c.dn_rate_radps),
+        ConeList(segs[c.seg], rows[c.pair], c.up_rad, c.dn_rad, c.up_rate_radps, c.dn_rate_radps),
         trace.rate_radps,
         trace.accel_mps2,
         trace.own_cone_has_heading,
@@ -349,7 +351,8 @@ def _decide(
     corr: Corrections,
     opts: GuidanceOptions,
 ) -> Decisions:
-    geo = horizontal_geometry(kin, corr)
+    common = common_terms(kin)
+    geo = horizontal_geometry(kin, corr, common)
     n_pairs = seg.shape[0]
     pair_idx = np.arange(n_pairs)
     first_pair = np.searchsorted(seg, np.arange(n_seg), side="left")
@@ -364,8 +367,8 @@ def _decide(
     own_row = np.minimum(first_pair, max(n_pairs - 1, 0))
     if n_pairs:
         first_is_viol = has_pairs & viol[own_row]
-        alpha = wrap_mpi2pi(kin.own_course_rad[own_row])
-        gamma = wrap_mpi2pi(kin.own_fpa_rad[own_row])
+        alpha = kin.own_course_rad[own_row]
+        gamma = kin.own_fpa_rad[own_row]
         speed = kin.own_speed_mps[own_row]
     else:
         first_is_viol = np.zeros(n_seg, dtype=np.bool_)
@@ -381,7 +384,7 @@ def _decide(
     fuse = n_pairs <= _FUSE_MAX_PAIRS or not opts.skip_clear
     if fuse:
         v_rows = pair_idx
-        vgeo = vertical_geometry(kin, corr)
+        vgeo = vertical_geometry(kin, corr, common)
         v_in = (
             vgeo.mu_v_rad,
             vgeo.inv_nu_v,

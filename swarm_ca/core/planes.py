@@ -9,7 +9,7 @@ an array over own-ship/intruder pairs, computed as ``cc_pn_aa`` computes it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,6 +51,19 @@ class PairKinematics:
     def take(self, rows: NDArray[np.int64]) -> PairKinematics:
         """The pairs at ``rows``."""
         return PairKinematics(*(getattr(self, f)[rows] for f in _PAIR_FIELDS))
+
+    def wrapped(self) -> PairKinematics:
+        """The same pairs with courses and flight-path angles wrapped once into [-pi, pi].
+
+        The geometry functions expect wrapped angles, as ``cc_pn_aa`` wraps its inputs first.
+        """
+        return replace(
+            self,
+            own_course_rad=wrap_mpi2pi(self.own_course_rad),
+            own_fpa_rad=wrap_mpi2pi(self.own_fpa_rad),
+            course_rad=wrap_mpi2pi(self.course_rad),
+            fpa_rad=wrap_mpi2pi(self.fpa_rad),
+        )
 
 
 _PAIR_FIELDS = tuple(PairKinematics.__dataclass_fields__)
@@ -116,11 +129,12 @@ class _Common:
     nudot_over_nu: FloatArray
 
 
-def _common(k: PairKinematics) -> _Common:
-    alpha = wrap_mpi2pi(k.own_course_rad)
-    gamma = wrap_mpi2pi(k.own_fpa_rad)
-    beta = wrap_mpi2pi(k.course_rad)
-    chi = wrap_mpi2pi(k.fpa_rad)
+def common_terms(k: PairKinematics) -> _Common:
+    """Terms both planes use (wrapped angles, relative position, velocity components)."""
+    alpha = k.own_course_rad
+    gamma = k.own_fpa_rad
+    beta = k.course_rad
+    chi = k.fpa_rad
     v_o = k.own_speed_mps
     v_f = k.speed_mps
     cos_g = np.cos(gamma)
@@ -147,17 +161,21 @@ def _common(k: PairKinematics) -> _Common:
     )
 
 
-def horizontal_geometry(k: PairKinematics, corr: Corrections) -> HorizontalGeometry:
+def horizontal_geometry(
+    k: PairKinematics, corr: Corrections, common: _Common | None = None
+) -> HorizontalGeometry:
     """Collision-cone parameters of every pair in the horizontal plane.
 
-    The caller sets numpy's floating-point error state (``np.errstate(all="ignore")``): the
-    thesis divides by zero on purpose where a quantity is unused.
+    Angles of ``k`` must be wrapped (:meth:`PairKinematics.wrapped`); ``common`` may pass
+    :func:`common_terms` computed already. The caller sets numpy's floating-point error state
+    (``np.errstate(all="ignore")``): the thesis divides by zero on purpose where a quantity is
+    unused.
 
     References
     ----------
     Smith 2009, App. H ``cc_pn_aa`` (up to "Collision Check").
     """
-    c = _common(k)
+    c = common_terms(k) if common is None else common
     r_lat, vo = k.r_lat_m, k.vo_m
     dx, dy, dz, rh = c.dx, c.dy, c.dz, c.rh
     r = np.sqrt(dz**2 + dy**2 + dx**2)
@@ -194,18 +212,21 @@ def horizontal_geometry(k: PairKinematics, corr: Corrections) -> HorizontalGeome
     )
 
 
-def vertical_geometry(k: PairKinematics, corr: Corrections) -> VerticalGeometry:
+def vertical_geometry(
+    k: PairKinematics, corr: Corrections, common: _Common | None = None
+) -> VerticalGeometry:
     """Collision-cone parameters of every pair in the vertical plane of the own heading.
 
     The protected cylinder appears there as a rectangle; it is replaced by the circle tangent to
     the lines through its protruding corners, of radius Rv = r sin(psi_v / 2) (Eq. (3)). The
-    caller sets numpy's floating-point error state.
+    caller sets numpy's floating-point error state; angles and ``common`` as for
+    :func:`horizontal_geometry`.
 
     References
     ----------
     Smith 2009, Ch. III Eq. (3) and App. H ``cc_pn_aa`` ("Vertical collision circle").
     """
-    c = _common(k)
+    c = common_terms(k) if common is None else common
     r_lat, vo = k.r_lat_m, k.vo_m
     dx, dy, dz, rh = c.dx, c.dy, c.dz, c.rh
     alpha, gamma, beta, chi = c.alpha, c.gamma, c.beta, c.chi
@@ -281,4 +302,5 @@ class PlaneGeometry:
 def plane_geometry(k: PairKinematics, corr: Corrections) -> PlaneGeometry:
     """Both planes' geometry of every pair (a convenience for inspection and tests)."""
     with np.errstate(all="ignore"):
-        return PlaneGeometry(horizontal_geometry(k, corr), vertical_geometry(k, corr))
+        w = k.wrapped()
+        return PlaneGeometry(horizontal_geometry(w, corr), vertical_geometry(w, corr))

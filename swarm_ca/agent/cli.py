@@ -1,0 +1,119 @@
+"""``swarm-ca agent``: one aircraft's avoidance process (companion computer)."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from swarm_ca.agent.config import AgentConfig, ConfigError, config_from_mapping, load_config
+from swarm_ca.agent.shell import run_agent
+from swarm_ca.io.autopilot import LinkError
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="swarm-ca agent",
+        description="Run one aircraft's collision-avoidance agent: read its autopilot over "
+        "MAVLink, share its state over Zenoh, decide its own avoidance, command the autopilot.",
+    )
+    p.add_argument("--config", type=Path, help="agent configuration (TOML); options override it")
+    p.add_argument("--vehicle-id", type=int, help="fleet-unique vehicle id, 1..4294967295")
+    p.add_argument("--fleet", help="fleet name (the bus key segment)")
+    p.add_argument(
+        "--mavlink",
+        help="autopilot connection, e.g. udpin:127.0.0.1:14551, "
+        "tcp:127.0.0.1:5760, /dev/ttyACM0,115200, mavsdk+udpin://127.0.0.1:14540",
+    )
+    p.add_argument("--system-id", type=int, help="MAVLink system id on a shared link")
+    p.add_argument(
+        "--connect",
+        action="append",
+        help="Zenoh endpoint to connect to (repeatable), e.g. tcp/127.0.0.1:7447",
+    )
+    p.add_argument("--zenoh-config", type=Path, help="Zenoh JSON5 configuration file")
+    p.add_argument("--zenoh-mode", choices=("peer", "client"), help="Zenoh mode (default client)")
+    p.add_argument("--rate-hz", type=float, help="decision rate (default 10)")
+    p.add_argument("--origin", help="local frame origin LAT,LON[,ALT_M]")
+    p.add_argument("--log", type=Path, help="write a tick log for `swarm-ca replay`")
+    p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    return p
+
+
+def build_config(a: argparse.Namespace) -> AgentConfig:
+    """The configuration from the file (if any) and the options."""
+    data: dict[str, object] = {}
+    if a.vehicle_id is not None:
+        data["vehicle_id"] = a.vehicle_id
+    if a.fleet is not None:
+        data["fleet"] = a.fleet
+    if a.mavlink is not None:
+        data["mavlink"] = a.mavlink
+    if a.system_id is not None:
+        data["system_id"] = a.system_id
+    if a.rate_hz is not None:
+        data["rate_hz"] = a.rate_hz
+    if a.log is not None:
+        data["log"] = str(a.log)
+    if a.origin is not None:
+        try:
+            data["origin"] = [float(v) for v in a.origin.split(",")]
+        except ValueError as exc:
+            raise ConfigError(f"--origin: expected LAT,LON[,ALT_M], got {a.origin!r}") from exc
+    zen: dict[str, object] = {}
+    if a.connect:
+        zen["connect"] = list(a.connect)
+    if a.zenoh_config is not None:
+        zen["config"] = str(a.zenoh_config)
+    if a.zenoh_mode is not None:
+        zen["mode"] = a.zenoh_mode
+    if a.config is not None:
+        base = load_config(a.config)
+        if zen:
+            data["zenoh"] = zen
+        if data:
+            from swarm_ca.agent.ticklog import config_to_mapping
+
+            merged = config_to_mapping(base)
+            if base.bus is not None and "zenoh" not in data:
+                data["zenoh"] = {
+                    k: v
+                    for k, v in (
+                        ("config", base.bus.config_file),
+                        ("mode", base.bus.mode),
+                        ("connect", base.bus.connect),
+                        ("listen", base.bus.listen),
+                    )
+                    if v is not None
+                }
+            merged.update(data)
+            return config_from_mapping(merged, source=f"{a.config} with options")
+        return base
+    zen.setdefault("mode", "client")
+    data["zenoh"] = zen
+    return config_from_mapping(data, source="options")
+
+
+def main(argv: Sequence[str]) -> int:
+    """Run the command; returns the exit status."""
+    a = _parser().parse_args(list(argv))
+    logging.basicConfig(
+        level=logging.DEBUG if a.verbose else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        config = build_config(a)
+    except ConfigError as exc:
+        print(f"swarm-ca agent: {exc}", file=sys.stderr)
+        return 2
+    try:
+        return asyncio.run(run_agent(config))
+    except LinkError as exc:
+        print(f"swarm-ca agent: autopilot: {exc}", file=sys.stderr)
+        return 3
+    except TimeoutError:
+        print(f"swarm-ca agent: no autopilot heard on {config.mavlink}", file=sys.stderr)
+        return 3

@@ -1,0 +1,293 @@
+"""The agent's imperative shell: bus, autopilot link, clock and tick log around :class:`AgentCore`.
+
+One :meth:`AgentShell.step` is one decision tick: drain the bus capture, read the autopilot's
+latest telemetry, run the core, publish, log, and hand the decision to the autopilot link. The
+link streams setpoints at its own fixed rate, latest value only, and yields when someone else
+takes the vehicle; the shell never queues anything. :func:`run_agent` drives steps at the
+configured rate on the host clock until asked to stop.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from swarm_ca.agent.config import AgentConfig
+from swarm_ca.agent.tick import CATEGORY, AgentCore, OwnReport, TickDecision, TickInput
+from swarm_ca.agent.ticklog import TickLogWriter
+from swarm_ca.io.autopilot import (
+    AutopilotLink,
+    AvoidanceState,
+    OwnState,
+    Telemetry,
+    open_link,
+    setpoint_for,
+)
+from swarm_ca.io.autopilot.modes import Firmware
+from swarm_ca.io.autopilot.setpoints import Setpoint, VelocityNed
+from swarm_ca.io.bus import Bus, ZenohBus
+from swarm_ca.io.capture import Capture
+from swarm_ca.io.keys import Category
+from swarm_ca.io.messages import new_session_nonce
+
+_LOG = logging.getLogger("swarm_ca.agent")
+
+
+class UtcClock(Protocol):
+    """The shell's time: UTC nanoseconds (for stamps) and monotonic seconds (for pacing)."""
+
+    def utc_ns(self) -> int:
+        """UTC now, integer ns."""
+        ...
+
+    def monotonic_s(self) -> float:
+        """Seconds on a monotonic clock."""
+        ...
+
+
+class HostClock:
+    """The host's clocks."""
+
+    def utc_ns(self) -> int:
+        """``time.time_ns()``."""
+        return time.time_ns()
+
+    def monotonic_s(self) -> float:
+        """``time.monotonic()``."""
+        return time.monotonic()
+
+
+def own_report(t: Telemetry) -> OwnReport:
+    """The tick's view of the autopilot's telemetry."""
+    return OwnReport(
+        lat_deg=t.lat_deg,
+        lon_deg=t.lon_deg,
+        alt_msl_m=t.alt_msl_m,
+        vel_ned_mps=t.vel_ned_mps,
+        stamp_ns=t.position_stamp_ns,
+        mode=t.mode,
+        armed=t.armed,
+    )
+
+
+def setpoint_of(decision: TickDecision, firmware: Firmware, t: Telemetry) -> Setpoint:
+    """The autopilot setpoint that flies a decision (multirotors: the velocity vector)."""
+    if firmware in (Firmware.ARDUCOPTER, Firmware.PX4):
+        return VelocityNed(decision.vel_setpoint_ned_mps)
+    n, e, d = t.vel_ned_mps
+    h = math.hypot(n, e)
+    own = OwnState(
+        course_rad=math.atan2(n, e),
+        fpa_rad=math.atan2(-d, h),
+        speed_mps=math.hypot(h, d),
+        alt_rel_home_m=t.alt_rel_home_m,
+    )
+    return setpoint_for(
+        firmware,
+        own,
+        course_rate_radps=decision.course_rate_radps,
+        fpa_rate_radps=decision.fpa_rate_radps,
+        accel_mps2=decision.accel_mps2,
+    )
+
+
+@dataclass(slots=True)
+class Counters:
+    """What the shell did, for its status lines."""
+
+    ticks: int = 0
+    overruns: int = 0
+    entered: int = 0
+    handed_back: int = 0
+    yielded: int = 0
+
+
+@dataclass(slots=True)
+class AgentShell:
+    """One agent: a core, a bus, an autopilot link; :meth:`step` is one tick."""
+
+    config: AgentConfig
+    bus: Bus
+    link: AutopilotLink
+    clock: UtcClock = field(default_factory=HostClock)
+    log: TickLogWriter | None = None
+    core: AgentCore = field(init=False)
+    capture: Capture = field(default_factory=Capture)
+    counters: Counters = field(default_factory=Counters)
+    last_decision: TickDecision | None = None
+    _task: asyncio.Task[object] | None = None
+    _was_yielded: bool = False
+
+    def __post_init__(self) -> None:
+        self.core = AgentCore(self.config, session=new_session_nonce())
+        for category in (Category.STATE, Category.TRACK, Category.INTENT):
+            self.bus.subscribe(self.capture, category=category)
+        self.bus.subscribe(self.capture, category=Category.CMD, entity_id=self.config.vehicle_id)
+        self.bus.declare_presence(role="agent", entity_id=self.config.vehicle_id)
+        if self.log is not None:
+            self.log.header(self.config, self.core.session)
+
+    def gcs_alive(self) -> bool:
+        """A ground station's liveliness token is present."""
+        return any(m.role == "gcs" for m in self.bus.presence())
+
+    def step(self) -> TickDecision:
+        """One decision tick (see the module docstring)."""
+        telemetry = self.link.telemetry()
+        inp = TickInput(
+            now_ns=self.clock.utc_ns(),
+            own=None if telemetry is None else own_report(telemetry),
+            samples=self.capture.drain(),
+            gcs_alive=self.gcs_alive(),
+        )
+        out = self.core.tick(inp)
+        for msg in out.publish:
+            self.bus.publish(msg.payload, category=CATEGORY[msg.category], entity_id=msg.entity_id)
+        if self.log is not None:
+            self.log.tick(inp, out.decision)
+        for event in out.events:
+            _LOG.info("vehicle %d: %s", self.config.vehicle_id, event)
+        self._command(out.decision, telemetry)
+        self.counters.ticks += 1
+        self.last_decision = out.decision
+        return out.decision
+
+    def _command(self, d: TickDecision, telemetry: Telemetry | None) -> None:
+        """Hand the decision to the link: enter, stream, hand back, or release a yield."""
+        link = self.link
+        state = link.avoidance_state
+        if link.yielded and not self._was_yielded:
+            self.counters.yielded += 1
+            _LOG.warning(
+                "vehicle %d: someone else took the autopilot (mode changed); "
+                "not commanding for this encounter",
+                self.config.vehicle_id,
+            )
+        self._was_yielded = link.yielded
+        if d.encounter_over and link.yielded:
+            link.end_encounter()
+            return
+        busy = self._task is not None and not self._task.done()
+        if d.want_avoidance and telemetry is not None and not link.yielded:
+            setpoint = setpoint_of(d, link.firmware, telemetry)
+            if state in (AvoidanceState.ACTIVE, AvoidanceState.ENTERING):
+                link.set_setpoint(setpoint)
+            elif state is AvoidanceState.IDLE and not busy:
+                link.set_setpoint(setpoint)
+                self.counters.entered += 1
+                self._task = asyncio.ensure_future(self._enter(setpoint))
+        elif (
+            not d.want_avoidance
+            and state in (AvoidanceState.ACTIVE, AvoidanceState.ENTERING)
+            and not busy
+        ):
+            self.counters.handed_back += 1
+            self._task = asyncio.ensure_future(self.link.end_avoidance())
+
+    async def _enter(self, first: Setpoint) -> object:
+        outcome = await self.link.enter_avoidance()
+        if outcome.state is AvoidanceState.ACTIVE:
+            self.link.set_setpoint(first if self.last_decision is None else self._latest(first))
+        else:
+            _LOG.warning(
+                "vehicle %d: could not enter avoidance: %s", self.config.vehicle_id, outcome.reason
+            )
+        return outcome
+
+    def _latest(self, fallback: Setpoint) -> Setpoint:
+        t = self.link.telemetry()
+        if self.last_decision is None or t is None:
+            return fallback
+        return setpoint_of(self.last_decision, self.link.firmware, t)
+
+    async def close(self) -> None:
+        """Hand back if avoiding, stop the link and the bus."""
+        if self._task is not None and not self._task.done():
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await self._task
+        if self.link.avoidance_state in (AvoidanceState.ACTIVE, AvoidanceState.ENTERING):
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(self.link.end_avoidance(), timeout=2.0)
+        await self.link.close()
+        await self.bus.close()
+        if self.log is not None:
+            self.log.close()
+
+
+async def run_agent(
+    config: AgentConfig,
+    *,
+    stop: asyncio.Event | None = None,
+    status_every_s: float = 10.0,
+    on_ready: Callable[[AgentShell], None] | None = None,
+) -> int:
+    """Run one agent until ``stop`` is set (or SIGINT/SIGTERM); returns the exit status."""
+    stop = stop or asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, stop.set)
+    bus = await ZenohBus.open(fleet=config.fleet, config=config.bus)
+    try:
+        link = await open_link(
+            config.mavlink, system_id=config.system_id, vehicle_id=config.vehicle_id
+        )
+    except BaseException:
+        await bus.close()
+        raise
+    log = TickLogWriter(config.log) if config.log is not None else None
+    shell = AgentShell(config, bus, link, log=log)
+    if on_ready is not None:
+        on_ready(shell)
+    _LOG.info(
+        "vehicle %d: agent running at %.1f Hz on fleet %r (autopilot %s)",
+        config.vehicle_id,
+        config.rate_hz,
+        config.fleet,
+        link.firmware.value,
+    )
+    period_s = 1.0 / config.rate_hz
+    next_s = time.monotonic()
+    last_status = next_s
+    try:
+        while not stop.is_set():
+            shell.step()
+            next_s += period_s
+            now = time.monotonic()
+            if now > next_s:
+                shell.counters.overruns += 1
+                next_s = now
+            if now - last_status >= status_every_s:
+                last_status = now
+                _status(shell)
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(stop.wait(), timeout=max(next_s - now, 0.0))
+    finally:
+        await shell.close()
+    return 0
+
+
+def _status(shell: AgentShell) -> None:
+    stats = shell.core.inbox.stats()
+    d = shell.last_decision
+    _LOG.info(
+        "vehicle %d: %d ticks (%d overruns); bus used %d, rejected %d %s, superseded %d; "
+        "%s; link %s",
+        shell.config.vehicle_id,
+        shell.counters.ticks,
+        shell.counters.overruns,
+        stats.used,
+        stats.rejected_total,
+        {k.value: v for k, v in stats.rejected.items()},
+        shell.capture.superseded,
+        "in conflict" if d is not None and d.in_conflict else "clear",
+        shell.link.avoidance_state.value,
+    )

@@ -1,0 +1,406 @@
+"""One agent decision tick without I/O: inputs in, messages and autopilot intentions out.
+
+Times are UTC nanoseconds (``now_ns`` is the tick's decision time); units are in the names.
+:class:`AgentCore` is fed a :class:`TickInput` — the own autopilot's latest report, every bus
+sample received since the last tick, and whether the ground station is present — and answers a
+:class:`TickOutput`. The same inputs always give the same outputs, which is what makes a tick
+log replayable (``swarm-ca replay``).
+
+Rules of a tick:
+
+1. Bus samples go through the :class:`~swarm_ca.io.inbox.Inbox`: each is used, rejected with a
+   reason, or superseded; the newest fresh message per key is held until it goes stale.
+2. Without a fresh own report the agent decides nothing new: it keeps its last decision for at
+   most ``max_age_s``, then stops wanting avoidance (the autopilot's own timeouts take over).
+3. The own-ship's state goes out on the bus every tick, stamped with its time of validity.
+4. The snapshot is every fresh state and track propagated to ``now_ns`` (``swarm_ca.io.world``);
+   the own-ship's comes from its autopilot, never from the bus.
+5. The ground station's commands are followed while they are fresh and it is present
+   (``follow_gcs``). Losing either hands control to the agent's own decision in the same tick,
+   continuing from the ground station's latched flags. Control goes back to the ground station
+   only after it has been fresh for ``takeover_hysteresis_s`` and then only outside a conflict,
+   or when its command keeps the manoeuvre (same turn hand and vertical sense).
+6. The agent's own decision (``swarm_ca.core.decide_own``) runs every tick, following or not,
+   with the neighbours' flags from their fresh ``Intent`` messages.
+7. Avoidance is wanted while in conflict and for ``clear_hysteresis_s`` after the last conflict;
+   when that time has passed the encounter is over (a yielded autopilot link may then be taken
+   again in the next encounter).
+8. The tick's ``Intent`` carries the own flags and latched sense, the conflict partners and
+   whether the ground station is being followed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import msgspec
+
+from swarm_ca.agent.config import AgentConfig
+from swarm_ca.core import AircraftMemory, AvoidanceFlags, Decision, Snapshot, decide_own
+from swarm_ca.io.capture import Sample
+from swarm_ca.io.inbox import Inbox
+from swarm_ca.io.keys import Category
+from swarm_ca.io.messages import Command, Encoder, Intent, TimeLimits, VehicleState
+from swarm_ca.io.world import Origin, TrackTable, build_snapshot
+
+
+class OwnReport(msgspec.Struct, frozen=True, kw_only=True):
+    """The own autopilot's latest report, as the tick sees it (WGS-84, MSL, NED)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    vel_ned_mps: tuple[float, float, float]
+    stamp_ns: int
+    mode: str = ""
+    armed: bool = True
+
+
+class TickInput(msgspec.Struct, frozen=True, kw_only=True):
+    """Everything one tick depends on (a tick-log record)."""
+
+    now_ns: int
+    own: OwnReport | None
+    samples: list[Sample]
+    gcs_alive: bool = False
+
+
+class TickDecision(msgspec.Struct, frozen=True, kw_only=True):
+    """What the tick decided (a tick-log record; replay compares these bit for bit)."""
+
+    now_ns: int
+    source: str
+    """"own" (the agent's decision), "gcs" (the ground station's command) or "none"."""
+    in_conflict: bool
+    want_avoidance: bool
+    encounter_over: bool
+    course_rate_radps: float
+    fpa_rate_radps: float
+    accel_mps2: float
+    heading_rate_cmd_radps: float
+    pitch_cmd_rad: float
+    speed_cmd_mps: float
+    vel_setpoint_ned_mps: tuple[float, float, float]
+    sense: int
+    bound_h: int
+    bound_v: int
+    conflict_vehicle_ids: tuple[int, ...]
+    conflict_track_ids: tuple[int, ...]
+    neighbours: int
+    tracks: int
+
+
+class Outgoing(msgspec.Struct, frozen=True, array_like=True):
+    """A message to publish: its category, key id and payload."""
+
+    category: str
+    entity_id: int
+    payload: bytes
+
+
+class TickOutput(msgspec.Struct, frozen=True, kw_only=True):
+    """A tick's decision and the messages to publish."""
+
+    decision: TickDecision
+    publish: list[Outgoing]
+    events: list[str]
+
+
+@dataclass(slots=True)
+class _Following:
+    source: str = "own"
+    gcs_fresh_since_ns: int | None = None
+    last_command: Command | None = None
+
+
+@dataclass(slots=True)
+class AgentCore:
+    """The agent's state between ticks and the tick function (module rules 1-8)."""
+
+    config: AgentConfig
+    session: int
+    inbox: Inbox = field(init=False)
+    encoder: Encoder = field(init=False)
+    memory: AircraftMemory = field(default_factory=AircraftMemory)
+    origin: Origin | None = None
+    last_decision: TickDecision | None = None
+    last_own_ns: int | None = None
+    last_conflict_ns: int | None = None
+    following: _Following = field(default_factory=_Following)
+
+    def __post_init__(self) -> None:
+        cfg = self.config
+        limits = TimeLimits(
+            max_age_ns=round(cfg.max_age_s * 1e9), max_future_ns=round(cfg.max_future_s * 1e9)
+        )
+        self.inbox = Inbox(fleet=cfg.fleet, limits=limits)
+        self.encoder = Encoder(sender_id=cfg.vehicle_id, session=self.session)
+        self.origin = cfg.origin
+
+    # ------------------------------------------------------------------------------------ tick
+    def tick(self, inp: TickInput) -> TickOutput:
+        """One decision tick (module rules)."""
+        cfg = self.config
+        now = inp.now_ns
+        for s in inp.samples:
+            self.inbox.put(s.key, s.payload, recv_ns=s.recv_ns)
+        bus = self.inbox.poll(now_ns=now)
+        events: list[str] = []
+        publish: list[Outgoing] = []
+
+        own = inp.own
+        if own is not None and abs(now - own.stamp_ns) > cfg.max_age_s * 1e9:
+            own = None
+        if own is None:
+            return self._hold(now, publish, events)
+        self.last_own_ns = now
+        if self.origin is None:
+            self.origin = Origin(own.lat_deg, own.lon_deg, own.alt_msl_m)
+            events.append(
+                f"origin set to the first own position {own.lat_deg:.6f}, "
+                f"{own.lon_deg:.6f}, {own.alt_msl_m:.1f} m"
+            )
+        own_state = self.encoder.stamp(
+            VehicleState(
+                vehicle_id=cfg.vehicle_id,
+                lat_deg=own.lat_deg,
+                lon_deg=own.lon_deg,
+                alt_msl_m=own.alt_msl_m,
+                vel_ned_mps=own.vel_ned_mps,
+                stamp_ns=own.stamp_ns,
+                mode=own.mode[:32],
+                in_avoidance=bool(self.last_decision and self.last_decision.want_avoidance),
+            )
+        )
+        publish.append(Outgoing("state", cfg.vehicle_id, msgspec.msgpack.encode(own_state)))
+
+        states = {vid: r.message for vid, r in bus.states.items() if vid != cfg.vehicle_id}
+        states[cfg.vehicle_id] = own_state
+        reports = {sid: r.message for sid, r in bus.tracks.items()}
+        p = cfg.avoidance
+        snapshot, table = build_snapshot(
+            states,
+            reports,
+            now_ns=now,
+            origin=self.origin,
+            max_age_s=cfg.max_age_s,
+            r_lat_m=p.r_lat_m,
+            vo_m=p.vo_m,
+            policy=cfg.tracks,
+        )
+        neighbours: dict[int, AvoidanceFlags | None] = {
+            vid: AvoidanceFlags(
+                r.message.violation,
+                r.message.evasion_h,
+                r.message.evasion_v,
+                r.message.bound_h,
+                r.message.bound_v,
+                r.message.sense,
+            )
+            for vid, r in bus.intents.items()
+            if vid != cfg.vehicle_id
+        }
+        received_cmd = bus.commands.get(cfg.vehicle_id)
+        command = None if received_cmd is None else received_cmd.message
+        gcs_ok = cfg.follow_gcs and inp.gcs_alive and command is not None
+        self.memory, own_decision = decide_own(
+            self.memory, snapshot, cfg.vehicle_id, neighbours=neighbours, params=p
+        )
+        source = self._choose_source(now, gcs_ok, command, own_decision, events)
+        decision = self._decision(now, source, own_decision, command, snapshot, table)
+        publish.append(self._intent(own_state.stamp_ns, decision, source))
+        self.last_decision = decision
+        return TickOutput(decision=decision, publish=publish, events=events)
+
+    # --------------------------------------------------------------------------------- helpers
+    def _hold(self, now: int, publish: list[Outgoing], events: list[str]) -> TickOutput:
+        """Rule 2: no fresh own report."""
+        last = self.last_decision
+        if (
+            last is not None
+            and self.last_own_ns is not None
+            and (now - self.last_own_ns <= self.config.max_age_s * 1e9)
+        ):
+            decision = msgspec.structs.replace(last, now_ns=now)
+        else:
+            if last is not None and last.want_avoidance:
+                events.append("own telemetry lost: avoidance released")
+            decision = _idle(now)
+        self.last_decision = decision
+        return TickOutput(decision=decision, publish=publish, events=events)
+
+    def _choose_source(
+        self,
+        now: int,
+        gcs_ok: bool,
+        command: Command | None,
+        own: Decision,
+        events: list[str],
+    ) -> str:
+        """Rule 5: follow the ground station or decide alone."""
+        f = self.following
+        if not gcs_ok:
+            f.gcs_fresh_since_ns = None
+            if f.source == "gcs":
+                f.source = "own"
+                events.append("ground station lost: own avoidance")
+            return f.source
+        assert command is not None
+        if f.gcs_fresh_since_ns is None:
+            f.gcs_fresh_since_ns = now
+        f.last_command = command
+        if f.source == "own":
+            settled = now - f.gcs_fresh_since_ns >= self.config.takeover_hysteresis_s * 1e9
+            keeps = not own.in_conflict or _same_manoeuvre(own, command)
+            if settled and keeps:
+                f.source = "gcs"
+                events.append("following the ground station")
+        if f.source == "gcs":
+            # Keep the own memory where the ground station has it, so that a failover continues
+            # the same manoeuvre (rule 5).
+            self.memory = AircraftMemory(
+                AvoidanceFlags(
+                    command.violation,
+                    command.evasion_h,
+                    command.evasion_v,
+                    command.bound_h,
+                    command.bound_v,
+                    command.sense,
+                ),
+                command.heading_rate_cmd_radps,
+                command.pitch_cmd_rad,
+                command.speed_cmd_mps,
+            )
+        return f.source
+
+    def _decision(
+        self,
+        now: int,
+        source: str,
+        own: Decision,
+        command: Command | None,
+        snapshot: Snapshot,
+        table: TrackTable,
+    ) -> TickDecision:
+        cfg = self.config
+        if source == "gcs" and command is not None:
+            in_conflict = command.in_conflict
+            values = (
+                command.course_rate_radps,
+                command.fpa_rate_radps,
+                command.accel_mps2,
+                command.heading_rate_cmd_radps,
+                command.pitch_cmd_rad,
+                command.speed_cmd_mps,
+                command.vel_setpoint_ned_mps,
+                command.sense,
+                command.bound_h,
+                command.bound_v,
+            )
+            partners: tuple[int, ...] = ()
+            track_ids: tuple[int, ...] = ()
+        else:
+            in_conflict = own.in_conflict
+            e, n, u = own.velocity_setpoint_enu_mps
+            values = (
+                own.course_rate_radps,
+                own.fpa_rate_radps,
+                own.accel_mps2,
+                own.heading_rate_cmd_radps,
+                own.pitch_cmd_rad,
+                own.speed_cmd_mps,
+                (n, e, -u),
+                own.flags.sense,
+                own.flags.bound_h,
+                own.flags.bound_v,
+            )
+            partners = own.conflict_vehicle_ids
+            track_ids = tuple(table.source(t)[1] for t in own.conflict_track_ids)
+        if in_conflict:
+            self.last_conflict_ns = now
+        hyst_ns = cfg.clear_hysteresis_s * 1e9
+        recent = self.last_conflict_ns is not None and now - self.last_conflict_ns < hyst_ns
+        want = in_conflict or recent
+        return TickDecision(
+            now_ns=now,
+            source=source,
+            in_conflict=in_conflict,
+            want_avoidance=want,
+            encounter_over=not want,
+            course_rate_radps=float(values[0]),
+            fpa_rate_radps=float(values[1]),
+            accel_mps2=float(values[2]),
+            heading_rate_cmd_radps=float(values[3]),
+            pitch_cmd_rad=float(values[4]),
+            speed_cmd_mps=float(values[5]),
+            vel_setpoint_ned_mps=values[6],
+            sense=int(values[7]),
+            bound_h=int(values[8]),
+            bound_v=int(values[9]),
+            conflict_vehicle_ids=tuple(int(v) for v in partners),
+            conflict_track_ids=tuple(int(v) for v in track_ids),
+            neighbours=len(snapshot.aircraft) - 1,
+            tracks=len(snapshot.tracks),
+        )
+
+    def _intent(self, stamp_ns: int, d: TickDecision, source: str) -> Outgoing:
+        f = self.memory.flags
+        intent = self.encoder.stamp(
+            Intent(
+                vehicle_id=self.config.vehicle_id,
+                stamp_ns=stamp_ns,
+                in_conflict=d.in_conflict,
+                conflict_vehicle_ids=d.conflict_vehicle_ids[:256],
+                conflict_track_ids=d.conflict_track_ids[:256],
+                sense=f.sense,
+                bound_h=f.bound_h,
+                bound_v=f.bound_v,
+                violation=f.violation,
+                evasion_h=f.evasion_h,
+                evasion_v=f.evasion_v,
+                following_gcs=source == "gcs",
+            )
+        )
+        return Outgoing("intent", self.config.vehicle_id, msgspec.msgpack.encode(intent))
+
+
+def _same_manoeuvre(own: Decision, command: Command) -> bool:
+    """The ground station's command keeps the agent's manoeuvre (turn hand and sense)."""
+    same_turn = math.copysign(1.0, own.course_rate_radps) == math.copysign(
+        1.0, command.course_rate_radps
+    )
+    same_sense = own.flags.sense == command.sense or command.sense == 0 or own.flags.sense == 0
+    return bool(command.in_conflict and same_turn and same_sense)
+
+
+def _idle(now: int) -> TickDecision:
+    return TickDecision(
+        now_ns=now,
+        source="none",
+        in_conflict=False,
+        want_avoidance=False,
+        encounter_over=True,
+        course_rate_radps=0.0,
+        fpa_rate_radps=0.0,
+        accel_mps2=0.0,
+        heading_rate_cmd_radps=0.0,
+        pitch_cmd_rad=0.0,
+        speed_cmd_mps=0.0,
+        vel_setpoint_ned_mps=(0.0, 0.0, 0.0),
+        sense=0,
+        bound_h=0,
+        bound_v=0,
+        conflict_vehicle_ids=(),
+        conflict_track_ids=(),
+        neighbours=0,
+        tracks=0,
+    )
+
+
+CATEGORY = {
+    "state": Category.STATE,
+    "intent": Category.INTENT,
+    "cmd": Category.CMD,
+    "track": Category.TRACK,
+}
