@@ -12,7 +12,7 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 demo: $(VENV)/.installed
-	$(BIN)/swarm-ca scenarios
+	$(BIN)/swarm-ca demo
 
 check: $(VENV)/.installed
 	PATH="$(abspath $(BIN)):$$PATH" scripts/check

@@ -25,6 +25,12 @@ def _replay(argv: Sequence[str]) -> int:
     return replay_main(argv)
 
 
+def _demo(argv: Sequence[str]) -> int:
+    from sim.demo import main as demo_main
+
+    return demo_main(argv)
+
+
 def _router(argv: Sequence[str]) -> int:
     from swarm_ca.io.router import main as router_main
 
@@ -32,6 +38,7 @@ def _router(argv: Sequence[str]) -> int:
 
 
 COMMANDS: dict[str, tuple[str, Callable[[Sequence[str]], int]]] = {
+    "demo": ("a multi-process trial: router, simulated copters, one agent each", _demo),
     "scenarios": ("fly the thesis's ideal encounters (or a file) and report", _scenarios),
     "agent": ("run one aircraft's avoidance agent (MAVLink + Zenoh)", _agent),
     "replay": ("re-run an agent's decisions from its tick log", _replay),
