@@ -25,6 +25,7 @@ import json
 import math
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -70,16 +71,18 @@ class Leg:
     """True course of the first pass, clockwise from north."""
 
 
-def layout() -> list[Leg]:
+def layout(groups: Sequence[str] = ("head-on", "three-ship", "intruder")) -> list[Leg]:
     """The demo's legs: a head-on pair, a three-ship and a single aircraft (module docstring)."""
-    return [
-        Leg(1, "head-on", (0.0, 0.0), 0.0),
-        Leg(2, "head-on", (0.0, 0.0), 180.0),
-        Leg(3, "three-ship", (2500.0, 0.0), 0.0),
-        Leg(4, "three-ship", (2500.0, 0.0), 120.0),
-        Leg(5, "three-ship", (2500.0, 0.0), 240.0),
-        Leg(6, "intruder", (5000.0, 0.0), 90.0),
-    ]
+    legs = {
+        "head-on": [Leg(1, "head-on", (0.0, 0.0), 0.0), Leg(2, "head-on", (0.0, 0.0), 180.0)],
+        "three-ship": [
+            Leg(3, "three-ship", (2500.0, 0.0), 0.0),
+            Leg(4, "three-ship", (2500.0, 0.0), 120.0),
+            Leg(5, "three-ship", (2500.0, 0.0), 240.0),
+        ],
+        "intruder": [Leg(6, "intruder", (5000.0, 0.0), 90.0)],
+    }
+    return [leg for g in groups for leg in legs[g]]
 
 
 @dataclass(slots=True)
@@ -94,12 +97,12 @@ class Intruder:
         return self.start_enu_m + self.vel_enu_mps * t_s
 
 
-def intruder_for(leg: Leg) -> Intruder:
+def intruder_for(leg: Leg, leg_m: float = LEG_M) -> Intruder:
     """Head-on to ``leg``'s first pass, meeting it at the leg's centre."""
     c = math.radians(leg.course_deg)
     along = np.array([math.sin(c), math.cos(c), 0.0])
     centre = np.array([leg.centre_enu_m[0], leg.centre_enu_m[1], ROUTE_ALT_M])
-    return Intruder(centre + along * (LEG_M / 2.0), -along * SPEED_MPS)
+    return Intruder(centre + along * (leg_m / 2.0), -along * SPEED_MPS)
 
 
 @dataclass(slots=True)
@@ -128,16 +131,32 @@ class Recording:
 class Demo:
     """Starts the processes, watches the bus, reports (module docstring)."""
 
-    def __init__(self, out: Path, *, duration_s: float, preset: str) -> None:
+    def __init__(
+        self,
+        out: Path,
+        *,
+        duration_s: float,
+        preset: str,
+        groups: Sequence[str] = ("head-on", "three-ship", "intruder"),
+        leg_m: float = LEG_M,
+        agent_args: Sequence[str] = (),
+    ) -> None:
         self.out = out
         self.duration_s = duration_s
         self.preset = preset
+        self.leg_m = leg_m
+        self.agent_args = list(agent_args)
         self.procs: list[Proc] = []
-        self.legs = layout()
-        self.router_port = free_port(kind=__import__("socket").SOCK_STREAM)
+        self.legs = layout(groups)
+        self.router_port = free_port(kind=socket.SOCK_STREAM)
         self.rec = Recording()
         self.t0_ns = 0
-        self.intruder = intruder_for(next(leg for leg in self.legs if leg.group == "intruder"))
+        single = [leg for leg in self.legs if leg.group == "intruder"]
+        self.intruder = intruder_for(single[0], leg_m) if single else None
+        self.kill_at: dict[int, float] = {}
+        """Agents to SIGKILL during the trial: vehicle id -> trial time (s)."""
+        self.killed_at_ns: dict[int, int] = {}
+        self.presence_left_ns: dict[int, int] = {}
 
     # ------------------------------------------------------------------------------ processes
     def _spawn(self, name: str, args: Sequence[str]) -> Proc:
@@ -189,7 +208,7 @@ class Demo:
                     "--mavlink",
                     f"udpin:127.0.0.1:{port}",
                     "--leg",
-                    f"{lat[0]:.8f},{lon[0]:.8f},{leg.course_deg},{LEG_M}",
+                    f"{lat[0]:.8f},{lon[0]:.8f},{leg.course_deg},{self.leg_m}",
                     "--home",
                     f"{lat[0]:.8f},{lon[0]:.8f},{ORIGIN.alt_msl_m}",
                     "--route-alt-m",
@@ -225,6 +244,7 @@ class Demo:
                     f"{ORIGIN.lat_deg},{ORIGIN.lon_deg},{ORIGIN.alt_msl_m}",
                     "--log",
                     str(self.out / "logs" / f"agent-{leg.vehicle_id}.tlog"),
+                    *self.agent_args,
                 ],
             )
 
@@ -270,17 +290,35 @@ class Demo:
             print(f"all {n} agents up; flying for {self.duration_s:.0f} s", flush=True)
             self.t0_ns = time.time_ns()
             last_print = 0.0
+            watch = asyncio.ensure_future(self._watch_presence(bus))
             while (t := (time.time_ns() - self.t0_ns) * 1e-9) < self.duration_s:
-                self._publish_intruder(bus, encoder, t)
+                if self.intruder is not None:
+                    self._publish_intruder(bus, encoder, t)
+                self._kill_due(t)
                 self._record(capture.drain())
                 if t - last_print >= 5.0:
                     last_print = t
                     print(self._progress(t), flush=True)
                 await asyncio.sleep(0.1)
+            watch.cancel()
         finally:
             await bus.close()
 
+    def _kill_due(self, t_s: float) -> None:
+        for vid, at_s in list(self.kill_at.items()):
+            if t_s >= at_s and vid not in self.killed_at_ns:
+                proc = next(p for p in self.procs if p.name == f"agent-{vid}")
+                os.kill(proc.popen.pid, signal.SIGKILL)
+                self.killed_at_ns[vid] = time.time_ns()
+                print(f"t = {t_s:5.1f} s: agent {vid} killed (SIGKILL)", flush=True)
+
+    async def _watch_presence(self, bus: ZenohBus) -> None:
+        async for event in bus.watch_presence():
+            if not event.alive and event.member.role == "agent":
+                self.presence_left_ns.setdefault(event.member.entity_id, time.time_ns())
+
     def _publish_intruder(self, bus: ZenohBus, encoder: Encoder, t_s: float) -> None:
+        assert self.intruder is not None
         p = self.intruder.position(t_s)
         lat, lon, alt = ORIGIN.to_geodetic(p[None, :])
         v = self.intruder.vel_enu_mps
@@ -456,9 +494,9 @@ def plots(demo: Demo) -> list[Path]:
 
     rec = demo.rec
     paths = []
-    fig, axes = plt.subplots(1, 3, figsize=(15, 5))
-    groups = ("head-on", "three-ship", "intruder")
-    for ax, group in zip(axes, groups, strict=True):
+    groups = list(dict.fromkeys(leg.group for leg in demo.legs))
+    fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 5), squeeze=False)
+    for ax, group in zip(axes[0], groups, strict=True):
         for leg in demo.legs:
             if leg.group != group:
                 continue

@@ -6,18 +6,26 @@ Rules (the only place they live; every entry point calls :func:`coordinate_verti
 2. Aircraft are grouped into clusters. Thesis rule: every aircraft in conflict forms one group.
    Production rule: a cluster is a connected component of the graph whose edges join i and j
    when either lists the other as conflicting.
-3. Within a group the aircraft are visited in increasing order (thesis: their index in the
-   call; production: their vehicle id). Each one in turn is the *primary*.
+3. Within a group the aircraft are visited in order. Thesis: their index in the call.
+   Production: first the aircraft whose sense is already latched, then the others, each part in
+   increasing vehicle id. Each one in turn is the *primary*.
 4. Every later aircraft of the group whose vertical sense equals the primary's flips its
    vertical command (the lower id keeps its sense), unless its sense is latched.
 5. An aircraft's sense is its latched sense if it has one, else the sign of its own command.
 6. Production only: a non-zero sense reached this way is latched and kept while the aircraft
    stays in conflict; it is never flipped. The thesis recomputes every call and latches nothing.
 
+Why the latched aircraft go first (production): aircraft enter a conflict at different ticks,
+and an aircraft may be in conflict with a zero vertical command (no sense yet). With a plain
+id order, a lower id that takes its sense after a higher id latched the same one would keep it,
+and the latched higher id could not flip: both would climb. Visiting the latched ones first
+makes a newcomer take the opposite of what its cluster has already committed to.
+
 Because each primary's sense is final when it is visited (rule 4 only changes later aircraft),
-an aircraft's final sense follows from its own command and the final senses of the lower-ordered
-members of its cluster. This is what lets a decentralised agent reach the same sense as the
-ground station from its neighbours' published senses (see ``swarm_ca.core.fleet``).
+an aircraft's final sense follows from its own command and the final senses of the members
+visited before it: the latched ones and the lower-id unlatched ones. This is what lets a
+decentralised agent reach the ground station's sense from its neighbours' published (latched)
+senses and a fresh evaluation of the others (see ``swarm_ca.core.fleet``).
 
 References
 ----------
@@ -122,7 +130,8 @@ def coordinate_vertical(
     cmd = np.where(flip_to_latch, -cmd, cmd)
     for group in np.unique(label[label >= 0]).tolist():
         members = np.flatnonzero(label == group)
-        members = members[np.argsort(order_key[members], kind="stable")].tolist()
+        # Rule 3: latched first (production), each part by id; the thesis latches nothing.
+        members = members[np.lexsort((order_key[members], latched[members] == 0))].tolist()
         for a, primary in enumerate(members[:-1]):
             for other in members[a + 1 :]:
                 if sense[other] == sense[primary] and latched[other] == 0:

@@ -1,0 +1,484 @@
+"""Properties of the production layer: finite output, invariance, listing order, ties.
+
+Frames as in the core (x east, y north, z up; courses counter-clockwise from east); SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from sim.scenarios import thesis_scenario
+from swarm_ca.core import (
+    AvoidanceParams,
+    FleetDecision,
+    FleetMemory,
+    Snapshot,
+    Traffic,
+    evaluate,
+    fleet_step,
+)
+
+DEFAULT = AvoidanceParams()
+NO_TIE_RULE = replace(DEFAULT, tie_rule=False)
+DT_S = 0.1
+PROPERTY = settings(
+    max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much]
+)
+
+
+# ------------------------------------------------------------------------------ scenes
+def _finite(lo: float, hi: float) -> st.SearchStrategy[float]:
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False, allow_subnormal=False)
+
+
+@st.composite
+def traffic(
+    draw: st.DrawFn, n: int, aim: tuple[float, float], spread_m: float, scatter_rad: float
+) -> Traffic:
+    """Vehicles within ``spread_m`` of the origin, aimed at ``aim`` within ``scatter_rad``."""
+    ids = draw(st.lists(st.integers(1, 2**32 - 1), min_size=n, max_size=n, unique=True))
+    pos = [
+        (
+            draw(_finite(-spread_m, spread_m)),
+            draw(_finite(-spread_m, spread_m)),
+            draw(_finite(-30, 30)),
+        )
+        for _ in range(n)
+    ]
+    # Aimed near a common point, so that conflicts are frequent (scatter pi: any course).
+    course = [
+        math.atan2(aim[1] - p[1], aim[0] - p[0]) + draw(_finite(-scatter_rad, scatter_rad))
+        for p in pos
+    ]
+    return Traffic.create(
+        ids,
+        np.array(pos, dtype=np.float64).reshape(n, 3),
+        [draw(_finite(0.0, 30.0)) for _ in range(n)],
+        course,
+        [draw(_finite(-0.3, 0.3)) for _ in range(n)],
+        [draw(_finite(-2.0, 2.0)) for _ in range(n)],
+        [draw(_finite(-0.2, 0.2)) for _ in range(n)],
+        [draw(_finite(-0.1, 0.1)) for _ in range(n)],
+    )
+
+
+@st.composite
+def scenes(draw: st.DrawFn) -> tuple[Snapshot, FleetMemory]:
+    n = draw(st.integers(2, 8))
+    m = draw(st.integers(0, 3))
+    aim = draw(st.tuples(_finite(-100, 100), _finite(-100, 100)))
+    spread = draw(st.sampled_from([200.0, 500.0]))
+    scatter = draw(st.sampled_from([0.1, 0.3, math.pi]))
+    aircraft = draw(traffic(n, aim, spread, scatter))
+    tracks = draw(traffic(m, aim, spread, scatter))
+    flags = np.array(
+        [
+            [
+                draw(st.sampled_from([0, 0, 0, 1])),
+                draw(st.integers(0, 1)),
+                draw(st.integers(0, 1)),
+                draw(st.integers(0, 2)),
+                draw(st.integers(0, 2)),
+                draw(st.integers(-1, 1)),
+            ]
+            for _ in range(n)
+        ],
+        dtype=np.int64,
+    ).reshape(n, 6)
+    kestrel = np.array(
+        [
+            [math.nan] * 3
+            if draw(st.booleans())
+            else [draw(_finite(-0.5, 0.5)), draw(_finite(-0.5, 0.5)), draw(_finite(0.0, 30.0))]
+            for _ in range(n)
+        ]
+    ).reshape(n, 3)
+    return Snapshot(aircraft, tracks), FleetMemory(aircraft.ids, flags, kestrel)
+
+
+def _commands_finite(fd: FleetDecision) -> None:
+    assert fd.degenerate == 0
+    for arr in (
+        fd.course_rate_radps,
+        fd.fpa_rate_radps,
+        fd.accel_mps2,
+        fd.kestrel,
+        fd.velocity_setpoint_enu_mps,
+    ):
+        assert np.all(np.isfinite(arr))
+
+
+# ------------------------------------------------------------------------- (a) finite output
+@PROPERTY
+@given(scenes())
+def test_finite_output_for_finite_input(scene: tuple[Snapshot, FleetMemory]) -> None:
+    snap, memory = scene
+    for params in (DEFAULT, AvoidanceParams.options_off()):
+        new_memory, fd = fleet_step(memory, snap, params)
+        _commands_finite(fd)
+        assert np.all(np.isfinite(new_memory.kestrel))
+        assert set(np.unique(fd.flags[:, 5]).tolist()) <= {-1, 0, 1}
+
+
+# --------------------------------------------------------------------------- (b) invariance
+def _transform(t: Traffic, theta: float, centre: np.ndarray, shift: np.ndarray) -> Traffic:
+    """The traffic rotated by ``theta`` about ``centre`` (vertical axis), then shifted."""
+    c, s = math.cos(theta), math.sin(theta)
+    rel = t.pos_enu_m - centre
+    pos = (
+        np.column_stack((c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1], rel[:, 2]))
+        + centre
+        + shift
+    )
+    return Traffic.create(
+        t.ids,
+        pos,
+        t.speed_mps,
+        t.course_rad + theta,
+        t.fpa_rad,
+        t.accel_mps2,
+        t.course_rate_radps,
+        t.fpa_rate_radps,
+    )
+
+
+def _moved(snap: Snapshot, theta: float, centre: np.ndarray, shift: np.ndarray) -> Snapshot:
+    return Snapshot(
+        _transform(snap.aircraft, theta, centre, shift),
+        _transform(snap.tracks, theta, centre, shift),
+    )
+
+
+def _discrete(fd: FleetDecision) -> tuple[object, ...]:
+    partners = sorted(
+        zip(
+            fd.partner_owner.tolist(), fd.partner_id.tolist(), fd.partner_kind.tolist(), strict=True
+        )
+    )
+    return (
+        fd.ids.tolist(),
+        fd.in_conflict.tolist(),
+        fd.violation.tolist(),
+        fd.flags.tolist(),
+        partners,
+    )
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    return bool(np.all(np.abs(a - b) <= 1e-6 * (1.0 + np.abs(b))))
+
+
+def _same_commands(a: FleetDecision, b: FleetDecision, theta: float = 0.0) -> bool:
+    """Commands of ``a`` equal those of ``b`` (whose scene is ``a``'s rotated by ``theta``)."""
+    c, s = math.cos(theta), math.sin(theta)
+    v = a.velocity_setpoint_enu_mps
+    v_rot = np.column_stack((c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1], v[:, 2]))
+    return (
+        _close(a.course_rate_radps, b.course_rate_radps)
+        and _close(a.fpa_rate_radps, b.fpa_rate_radps)
+        and _close(a.accel_mps2, b.accel_mps2)
+        and _close(a.kestrel, b.kestrel)
+        and _close(v_rot, b.velocity_setpoint_enu_mps)
+    )
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return np.asarray(np.remainder(a + math.pi, 2.0 * math.pi) - math.pi)
+
+
+def _margins_ok(snap: Snapshot, memory: FleetMemory, params: AvoidanceParams) -> bool:
+    """Away from the branch boundaries named by the core's intermediate values.
+
+    Own heading (flight-path angle) at least 1e-6 rad from every aggregated cone bound, |A/nu|
+    and |A~/nu| at least 1e-6 from 1, horizontal range at least 1e-3 R from R.
+    """
+    ac = snap.aircraft
+    flags, _ = memory.aligned(ac.ids)
+    d = evaluate(snap, np.arange(len(ac)), flags, params).decisions
+    for trace, angle in (
+        (d.horizontal, ac.course_rad),
+        (d.vertical, np.clip(ac.fpa_rad, -params.max_abs_fpa_rad, params.max_abs_fpa_rad)),
+    ):
+        h = angle[trace.cones.seg]
+        for bound in (trace.cones.up_rad, trace.cones.dn_rad):
+            if np.any(np.abs(_wrap(bound - h)) < 1e-6):
+                return False
+    g = d.geometry
+    with np.errstate(all="ignore"):
+        root = np.sqrt(g.p**2 + 1.0)
+        for a in (
+            (g.p * np.cos(g.mu_rad) + np.sin(g.mu_rad)) / root * g.inv_nu,
+            (g.p * np.cos(g.mu_rad) - np.sin(g.mu_rad)) / root * g.inv_nu,
+        ):
+            if np.any(np.abs(np.abs(a) - 1.0) < 1e-6):
+                return False
+        if np.any(np.abs(g.range_h_m - params.r_lat_m) < 1e-3 * params.r_lat_m):
+            return False
+    return True
+
+
+def _perturbed(t: Traffic, rng: np.random.Generator, rel: float) -> Traffic:
+    def p(a: np.ndarray) -> np.ndarray:
+        return a * (1.0 + rel * rng.standard_normal(a.shape)) + rel * rng.standard_normal(a.shape)
+
+    return Traffic.create(
+        t.ids,
+        p(t.pos_enu_m),
+        np.abs(p(t.speed_mps)),
+        p(t.course_rad),
+        p(t.fpa_rad),
+        p(t.accel_mps2),
+        p(t.course_rate_radps),
+        p(t.fpa_rate_radps),
+    )
+
+
+def _robust(snap: Snapshot, memory: FleetMemory, params: AvoidanceParams) -> bool:
+    """Away from every other branch boundary.
+
+    DMAX and pruning radii, the minimum-speed rule, the width filter, touching cones, the tie
+    tolerance ...: tiny perturbations of the inputs (1e-11, far above the rounding of a
+    rotation) change no discrete output and no command.
+    """
+    _, ref = fleet_step(memory, snap, params)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        moved = Snapshot(_perturbed(snap.aircraft, rng, 1e-11), _perturbed(snap.tracks, rng, 1e-11))
+        _, fd = fleet_step(memory, moved, params)
+        if _discrete(fd) != _discrete(ref) or not _same_commands(fd, ref):
+            return False
+    return True
+
+
+@PROPERTY
+@given(
+    scenes(),
+    _finite(-math.pi, math.pi),
+    st.tuples(_finite(-2000, 2000), _finite(-2000, 2000)),
+    st.tuples(_finite(-5000, 5000), _finite(-5000, 5000), _finite(-300, 300)),
+)
+def test_rotating_and_translating_the_scene_changes_nothing(
+    scene: tuple[Snapshot, FleetMemory],
+    theta: float,
+    centre: tuple[float, float],
+    shift: tuple[float, float, float],
+) -> None:
+    snap, memory = scene
+    assume(_margins_ok(snap, memory, DEFAULT))
+    assume(_robust(snap, memory, DEFAULT))
+    moved = _moved(snap, theta, np.array([*centre, 0.0]), np.array(shift))
+    _, a = fleet_step(memory, snap, DEFAULT)
+    _, b = fleet_step(memory, moved, DEFAULT)
+    assert _discrete(a) == _discrete(b)
+    assert _same_commands(a, b, theta)
+
+
+def test_invariance_property_sees_conflicts() -> None:
+    # The scenes of the property above must include aircraft in conflict, away from boundaries.
+    seen = 0
+
+    @settings(
+        max_examples=60,
+        deadline=None,
+        database=None,
+        derandomize=True,
+        suppress_health_check=[HealthCheck.filter_too_much],
+    )
+    @given(scenes())
+    def count(scene: tuple[Snapshot, FleetMemory]) -> None:
+        nonlocal seen
+        snap, memory = scene
+        if _margins_ok(snap, memory, DEFAULT) and _robust(snap, memory, DEFAULT):
+            seen += int(fleet_step(memory, snap, DEFAULT)[1].in_conflict.sum())
+
+    count()
+    assert seen >= 10
+
+
+ROTATIONS_DEG = [0.0, 17.3, 45.0, 123.4, 271.0]
+SYMMETRIC = [("headon", 150.0), ("converging", 180.0), ("threeship", 200.0)]
+
+
+def _scenario(name: str, distance_m: float, rot_deg: float, offset: tuple[float, ...]) -> Snapshot:
+    sc = thesis_scenario(
+        name, rot_rad=math.radians(rot_deg), distance_m=distance_m, offset_enu_m=offset
+    )
+    return Snapshot.of(
+        Traffic.create(
+            [a.vehicle_id for a in sc.aircraft],
+            [a.pos_enu_m for a in sc.aircraft],
+            [a.speed_mps for a in sc.aircraft],
+            [a.course_rad for a in sc.aircraft],
+        )
+    )
+
+
+def _fly(snap: Snapshot, params: AvoidanceParams, ticks: int) -> list[FleetDecision]:
+    memory = FleetMemory.empty()
+    out = []
+    ac = snap.aircraft
+    for _ in range(ticks):
+        memory, fd = fleet_step(memory, Snapshot.of(ac), params)
+        out.append(fd)
+        cos_g = np.cos(ac.fpa_rad)
+        vel = np.column_stack(
+            (
+                ac.speed_mps * cos_g * np.cos(ac.course_rad),
+                ac.speed_mps * cos_g * np.sin(ac.course_rad),
+                ac.speed_mps * np.sin(ac.fpa_rad),
+            )
+        )
+        ac = Traffic.create(
+            ac.ids,
+            ac.pos_enu_m + DT_S * vel,
+            ac.speed_mps + DT_S * fd.accel_mps2,
+            ac.course_rad + DT_S * fd.course_rate_radps,
+            ac.fpa_rad + DT_S * fd.fpa_rate_radps,
+        )
+    return out
+
+
+@pytest.mark.parametrize(("name", "distance_m"), SYMMETRIC)
+def test_symmetric_encounters_are_invariant_under_rotation(name: str, distance_m: float) -> None:
+    # Exact ties by construction: the tie rule, not rounding, decides, so every orientation and
+    # position of the scene flies the same encounter.
+    ref = _fly(_scenario(name, distance_m, 0.0, (0.0, 0.0, 0.0)), DEFAULT, 60)
+    assert any(fd.in_conflict.any() for fd in ref)
+    for k, rot in enumerate(ROTATIONS_DEG[1:]):
+        offset = (1234.5 * (k + 1), -987.6 * k, 55.5 * k)
+        got = _fly(_scenario(name, distance_m, rot, offset), DEFAULT, 60)
+        for tick, (a, b) in enumerate(zip(ref, got, strict=True)):
+            assert _discrete(a) == _discrete(b), (rot, tick)
+            assert _same_commands(a, b, math.radians(rot)), (rot, tick)
+
+
+# ---------------------------------------------------------------------- (c) listing order
+@PROPERTY
+@given(scenes(), st.randoms(use_true_random=False))
+def test_order_of_the_input_rows_does_not_matter(
+    scene: tuple[Snapshot, FleetMemory], rnd: object
+) -> None:
+    snap, memory = scene
+
+    def shuffled(t: Traffic) -> Traffic:
+        perm = list(range(len(t)))
+        rnd.shuffle(perm)  # type: ignore[attr-defined]
+        p = np.array(perm, dtype=np.int64)
+        return Traffic.create(
+            t.ids[p],
+            t.pos_enu_m[p],
+            t.speed_mps[p],
+            t.course_rad[p],
+            t.fpa_rad[p],
+            t.accel_mps2[p],
+            t.course_rate_radps[p],
+            t.fpa_rate_radps[p],
+        )
+
+    m1, a = fleet_step(memory, snap, DEFAULT)
+    m2, b = fleet_step(memory, Snapshot(shuffled(snap.aircraft), shuffled(snap.tracks)), DEFAULT)
+    for name in FleetDecision.__dataclass_fields__:
+        va, vb = getattr(a, name), getattr(b, name)
+        np.testing.assert_array_equal(va, vb, err_msg=name)
+    np.testing.assert_array_equal(m1.flags, m2.flags)
+    np.testing.assert_array_equal(m1.kestrel, m2.kestrel)
+
+
+# ------------------------------------------------------------------------------- (d) ties
+ALL_SYMMETRIC = [
+    ("headon", 150.0),
+    ("approaching", 180.0),
+    ("abeam", 180.0),
+    ("converging", 180.0),
+    ("threeship", 200.0),
+]
+
+
+@pytest.mark.parametrize(("name", "distance_m"), ALL_SYMMETRIC)
+@pytest.mark.parametrize("rot_deg", ROTATIONS_DEG)
+def test_tie_rule_turns_everyone_right_and_senses_follow_ids(
+    name: str, distance_m: float, rot_deg: float
+) -> None:
+    _, fd = fleet_step(
+        FleetMemory.empty(), _scenario(name, distance_m, rot_deg, (0, 0, 0)), DEFAULT
+    )
+    assert fd.in_conflict.all()
+    assert np.all(fd.course_rate_radps < 0.0)
+    # One cluster, all climbing before coordination (the tie rule's vertical choice): by id
+    # order the senses alternate, the lowest id keeping its climb.
+    want = [1 if k % 2 == 0 else -1 for k in range(fd.ids.shape[0])]
+    assert fd.flags[:, 5].tolist() == want
+    assert np.sign(fd.fpa_rate_radps).astype(int).tolist() == want
+
+
+@pytest.mark.parametrize(("name", "distance_m"), ALL_SYMMETRIC)
+def test_without_the_tie_rule_rounding_decides(name: str, distance_m: float) -> None:
+    # The geometries above are real ties: without the rule the hand or the senses depend on the
+    # orientation of the scene.
+    outcomes = set()
+    for rot in [*ROTATIONS_DEG, 10.0, 30.0, 60.0, 90.0, 200.0]:
+        _, fd = fleet_step(
+            FleetMemory.empty(), _scenario(name, distance_m, rot, (0, 0, 0)), NO_TIE_RULE
+        )
+        outcomes.add(
+            (tuple(np.sign(fd.course_rate_radps).tolist()), tuple(fd.flags[:, 5].tolist()))
+        )
+    assert len(outcomes) > 1
+
+
+def _head_on(heading_offset_rad: float, dz_m: float, ids: tuple[int, int] = (1, 2)) -> Snapshot:
+    return Snapshot.of(
+        Traffic.create(
+            list(ids),
+            [[-150.0, 0.0, 0.0], [150.0, 0.0, dz_m]],
+            14.0,
+            [0.0, math.pi + heading_offset_rad],
+        )
+    )
+
+
+@pytest.mark.parametrize("heading_offset_rad", [1e-6, -1e-6])
+@pytest.mark.parametrize("dz_m", [0.0, 1e-3, -1e-3])
+def test_a_tiny_asymmetry_leaves_the_tables_choice(heading_offset_rad: float, dz_m: float) -> None:
+    snap = _head_on(heading_offset_rad, dz_m)
+    _, with_rule = fleet_step(FleetMemory.empty(), snap, DEFAULT)
+    _, without = fleet_step(FleetMemory.empty(), snap, NO_TIE_RULE)
+    # The horizontal bound rates now differ by ~1e-5 (relative): the rule must not act there.
+    np.testing.assert_array_equal(with_rule.flags[:, 3], without.flags[:, 3])
+    np.testing.assert_array_equal(with_rule.course_rate_radps, without.course_rate_radps)
+    if dz_m != 0.0:
+        # A millimetre of height difference breaks the vertical tie as well.
+        np.testing.assert_array_equal(with_rule.flags, without.flags)
+        np.testing.assert_array_equal(with_rule.fpa_rate_radps, without.fpa_rate_radps)
+
+
+def test_the_tables_choice_kept_under_a_tiny_asymmetry_can_be_a_left_turn() -> None:
+    # Makes the test above sensitive: a +1e-6 rad offset makes the table turn both aircraft left,
+    # which a tie rule acting at that asymmetry would have changed.
+    _, fd = fleet_step(FleetMemory.empty(), _head_on(1e-6, 0.0), DEFAULT)
+    assert np.all(fd.course_rate_radps > 0.0)
+    _, fd = fleet_step(FleetMemory.empty(), _head_on(-1e-6, 0.0), DEFAULT)
+    assert np.all(fd.course_rate_radps < 0.0)
+
+
+@pytest.mark.parametrize("ids", [(1, 2), (2, 1), (40, 7)])
+def test_exact_head_on_gives_mirror_image_commands(ids: tuple[int, int]) -> None:
+    _, fd = fleet_step(FleetMemory.empty(), _head_on(0.0, 0.0, ids), DEFAULT)
+    west, east = fd.for_vehicle(ids[0]), fd.for_vehicle(ids[1])
+    assert west.in_conflict
+    assert east.in_conflict
+    # Both turn right by the same amount and slow down alike; vertically they split.
+    assert west.course_rate_radps < 0.0
+    assert west.course_rate_radps == pytest.approx(east.course_rate_radps, rel=1e-9)
+    assert west.accel_mps2 == pytest.approx(east.accel_mps2, rel=1e-9, abs=1e-12)
+    assert west.fpa_rate_radps == pytest.approx(-east.fpa_rate_radps, rel=1e-9)
+    assert west.fpa_rate_radps != 0.0
+    lower, higher = (west, east) if ids[0] < ids[1] else (east, west)
+    assert lower.flags.sense == 1
+    assert higher.flags.sense == -1
