@@ -203,6 +203,13 @@ class FleetMemory:
     kestrel: FloatArray
     """Shape (n, 3): heading-rate, pitch and speed commands (NaN: not initialised)."""
 
+    def __post_init__(self) -> None:
+        n = self.ids.shape[0]
+        if self.ids.ndim != 1 or self.flags.shape != (n, 6) or self.kestrel.shape != (n, 3):
+            raise ValueError("FleetMemory: ids (n,), flags (n, 6) and kestrel (n, 3) expected")
+        if n > 1 and not np.all(np.diff(self.ids) > 0):
+            raise ValueError("FleetMemory: ids must be strictly increasing (sorted, unique)")
+
     @staticmethod
     def empty() -> FleetMemory:
         """A new encounter for everyone."""
@@ -499,6 +506,10 @@ def _finish(
     prev[unset, 2] = speed[unset]
     pitch = np.where(conflict, prev[:, 1] + fpa_rate * params.dt_s, fpa)
     speed_cmd = np.where(conflict, prev[:, 2] + accel * params.dt_s, speed)
+    if params.min_speed_rule:
+        # Never command a negative speed or a pitch past the evaluated flight-path envelope.
+        speed_cmd = np.maximum(speed_cmd, 0.0)
+        pitch = np.clip(pitch, -params.max_abs_fpa_rad, params.max_abs_fpa_rad)
     kestrel = np.stack((-course_rate, pitch, speed_cmd), axis=1)
     lead_course = course + course_rate * params.setpoint_lead_s
     cos_p = np.cos(pitch)

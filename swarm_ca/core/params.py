@@ -15,7 +15,8 @@ from typing import Any
 
 
 def _positive(name: str, value: float) -> None:
-    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+    number = isinstance(value, int | float) and not isinstance(value, bool)
+    if not (number and math.isfinite(value) and value > 0.0):
         raise ValueError(f"{name} must be a positive finite number, got {value!r}")
 
 
@@ -90,6 +91,11 @@ class AvoidanceParams:
     setpoint_lead_s: float = 1.0
 
     def __post_init__(self) -> None:
+        for name in ("tie_rule", "min_speed_rule"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        if self.limits is not None and not isinstance(self.limits, CommandLimits):
+            raise ValueError("limits must be a CommandLimits or None")
         for name in (
             "dmax_m",
             "r_lat_m",

@@ -278,7 +278,9 @@ def test_hovering_own_ship_is_evaluated_at_the_minimum_speed(speed_mps: float) -
     assert fd.for_vehicle(1).in_conflict
     assert _commands(fd, 1) == _commands(at_min, 1)
     d = fd.for_vehicle(1)
-    assert d.speed_cmd_mps == pytest.approx(speed_mps + d.accel_mps2 * DEFAULT.dt_s, abs=1e-12)
+    # The integrated speed command never goes negative (a hovering aircraft told to brake).
+    want = max(speed_mps + d.accel_mps2 * DEFAULT.dt_s, 0.0)
+    assert d.speed_cmd_mps == pytest.approx(want, abs=1e-12)
 
 
 def test_hovering_aircraft_is_a_static_obstacle_for_the_others() -> None:
@@ -561,3 +563,34 @@ def test_tracks_never_take_part_in_coordination(z_m: float) -> None:
     assert fd_coop.in_conflict.tolist() == [True, True, True]
     s = fd_coop.flags[:, 5].tolist()
     assert s[0] == -s[1] != 0
+
+
+def test_params_reject_non_boolean_switches_and_boolean_numbers() -> None:
+    with pytest.raises(ValueError, match="tie_rule"):
+        AvoidanceParams(tie_rule="yes")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="nav_gain"):
+        AvoidanceParams(nav_gain=True)
+    with pytest.raises(ValueError, match="limits"):
+        AvoidanceParams(limits={"turn_rate_max_radps": 1.0})  # type: ignore[arg-type]
+
+
+def test_fleet_memory_rejects_unsorted_ids() -> None:
+    with pytest.raises(ValueError, match="increasing"):
+        FleetMemory(np.array([5, 2]), np.zeros((2, 6), np.int64), np.full((2, 3), np.nan))
+    with pytest.raises(ValueError, match="flags"):
+        FleetMemory(np.array([1, 2]), np.zeros((2, 5), np.int64), np.full((2, 3), np.nan))
+
+
+def test_pitch_command_stays_within_the_evaluated_envelope() -> None:
+    # A vertical flight-path angle is evaluated at max_abs_fpa_rad; the pitch command too.
+    snap = Snapshot.of(
+        Traffic.create(
+            [1, 2],
+            [[0.0, 0.0, 0.0], [150.0, 0.0, 0.0]],
+            [14.0, 14.0],
+            [0.0, math.pi],
+            [math.pi / 2, 0.0],
+        )
+    )
+    _, fd = fleet_step(FleetMemory.empty(), snap, DEFAULT)
+    assert np.all(np.abs(fd.kestrel[:, 1]) <= DEFAULT.max_abs_fpa_rad + 1e-12)
