@@ -178,11 +178,15 @@ class AgentCore:
         own_state = self.encoder.stamp(
             VehicleState(
                 vehicle_id=cfg.vehicle_id,
-                lat_deg=own.lat_deg,
-                lon_deg=own.lon_deg,
-                alt_msl_m=own.alt_msl_m,
-                vel_ned_mps=own.vel_ned_mps,
-                stamp_ns=own.stamp_ns,
+                lat_deg=float(own.lat_deg),
+                lon_deg=float(own.lon_deg),
+                alt_msl_m=float(own.alt_msl_m),
+                vel_ned_mps=(
+                    float(own.vel_ned_mps[0]),
+                    float(own.vel_ned_mps[1]),
+                    float(own.vel_ned_mps[2]),
+                ),
+                stamp_ns=int(own.stamp_ns),
                 mode=own.mode[:32],
                 in_avoidance=bool(self.last_decision and self.last_decision.want_avoidance),
             )
