@@ -29,7 +29,7 @@ def report(pos: np.ndarray, course: float, fpa: float, speed: float, t: float) -
         lat_deg=float(lat[0]),
         lon_deg=float(lon[0]),
         alt_msl_m=float(alt[0]),
-        vel_ned_mps=(h * math.sin(course), h * math.cos(course), -speed * math.sin(fpa)),
+        vel_ned_mps=(h * math.cos(course), h * math.sin(course), -speed * math.sin(fpa)),
         stamp_ns=T0_NS + round(t * 1e9),
     )
 
