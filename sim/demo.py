@@ -153,6 +153,8 @@ class Demo:
         self.t0_ns = 0
         single = [leg for leg in self.legs if leg.group == "intruder"]
         self.intruder = intruder_for(single[0], leg_m) if single else None
+        self.garbage = False
+        """Publish bad input on every key kind during the trial (the agents must reject it)."""
         self.kill_at: dict[int, float] = {}
         """Agents to SIGKILL during the trial: vehicle id -> trial time (s)."""
         self.killed_at_ns: dict[int, int] = {}
@@ -294,6 +296,8 @@ class Demo:
             while (t := (time.time_ns() - self.t0_ns) * 1e-9) < self.duration_s:
                 if self.intruder is not None:
                     self._publish_intruder(bus, encoder, t)
+                if self.garbage:
+                    _publish_garbage(bus, time.time_ns())
                 self._kill_due(t)
                 self._record(capture.drain())
                 if t - last_print >= 5.0:
@@ -373,6 +377,56 @@ class Demo:
             f"t = {t_s:5.1f} s: states from {len(self.rec.pos)} aircraft; in conflict now: "
             f"{avoiding or 'none'}; closest so far {closest}"
         )
+
+
+GARBAGE_SENDER = 901
+
+
+def _publish_garbage(bus: ZenohBus, now_ns: int) -> None:
+    """Bad input on every key kind: bytes, wrong schema, NaN, out of range, spoofed, wrong kind."""
+    import msgspec
+
+    good = VehicleState(
+        schema=1,
+        sender_id=GARBAGE_SENDER,
+        seq=0,
+        stamp_ns=now_ns,
+        session=7,
+        vehicle_id=GARBAGE_SENDER,
+        lat_deg=ORIGIN.lat_deg,
+        lon_deg=ORIGIN.lon_deg,
+        alt_msl_m=400.0,
+        vel_ned_mps=(1.0, 0.0, 0.0),
+    )
+    raw = msgspec.to_builtins(good)
+    enc = msgspec.msgpack.encode
+    g = GARBAGE_SENDER
+    # One key each: the bus keeps the latest sample per key, so they must not supersede.
+    bad = [
+        (Category.STATE, g, b"\x00\xffnot msgpack"),
+        (Category.TRACK, g, b"\x93\x01\x02"),
+        (Category.INTENT, g, b""),
+        (Category.CMD, 1, b"garbage"),
+        (
+            Category.STATE,
+            g + 1,
+            enc({**raw, "schema": 99, "sender_id": g + 1, "vehicle_id": g + 1}),
+        ),
+        (
+            Category.STATE,
+            g + 2,
+            enc({**raw, "lat_deg": math.nan, "sender_id": g + 2, "vehicle_id": g + 2}),
+        ),
+        (
+            Category.STATE,
+            g + 3,
+            enc({**raw, "lat_deg": 95.0, "sender_id": g + 3, "vehicle_id": g + 3}),
+        ),
+        (Category.STATE, 2, enc(good)),  # spoofed: sender 901 on vehicle 2's key
+        (Category.INTENT, g + 4, enc(good)),  # a state on an intent key
+    ]
+    for category, entity_id, payload in bad:
+        bus.publish(payload, category=category, entity_id=entity_id)
 
 
 def _closest_so_far(rec: Recording) -> str:

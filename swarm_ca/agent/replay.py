@@ -21,6 +21,8 @@ class ReplayResult(msgspec.Struct, frozen=True):
     mismatches: int
     first_mismatch: int | None
     conflict_ticks: int
+    rejected: dict[str, int]
+    """Bus samples the replayed agent rejected, by reason (the live agent's counts)."""
 
 
 def replay(path: Path) -> ReplayResult:
@@ -47,7 +49,9 @@ def replay(path: Path) -> ReplayResult:
                 first = ticks
         conflicts += record.decision.in_conflict
         ticks += 1
-    return ReplayResult(ticks, mismatches, first, conflicts)
+    stats = core.inbox.stats()
+    rejected = {reason.value: n for reason, n in stats.rejected.items()}
+    return ReplayResult(ticks, mismatches, first, conflicts, rejected)
 
 
 def main(argv: Sequence[str]) -> int:
@@ -69,4 +73,6 @@ def main(argv: Sequence[str]) -> int:
         f"{res.mismatches} decisions differ"
         + ("" if res.first_mismatch is None else f" (first at tick {res.first_mismatch})")
     )
+    if res.rejected:
+        print(f"bus samples rejected: {res.rejected}")
     return 0 if res.mismatches == 0 and res.ticks > 0 else 1
