@@ -20,7 +20,14 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from swarm_ca.agent.config import AgentConfig
-from swarm_ca.agent.tick import CATEGORY, AgentCore, OwnReport, TickDecision, TickInput
+from swarm_ca.agent.tick import (
+    CATEGORY,
+    AgentCore,
+    Outgoing,
+    OwnReport,
+    TickDecision,
+    TickInput,
+)
 from swarm_ca.agent.ticklog import TickLogWriter
 from swarm_ca.io.autopilot import (
     AutopilotLink,
@@ -147,9 +154,9 @@ class AgentShell:
             samples=self.capture.drain(),
             gcs_alive=self.gcs_alive(),
         )
-        out = self.core.tick(inp)
+        out = self.core.tick(inp, on_state=self._publish)
         for msg in out.publish:
-            self.bus.publish(msg.payload, category=CATEGORY[msg.category], entity_id=msg.entity_id)
+            self._publish(msg)
         if self.log is not None:
             self.log.tick(inp, out.decision)
         for event in out.events:
@@ -158,6 +165,9 @@ class AgentShell:
         self.counters.ticks += 1
         self.last_decision = out.decision
         return out.decision
+
+    def _publish(self, msg: Outgoing) -> None:
+        self.bus.publish(msg.payload, category=CATEGORY[msg.category], entity_id=msg.entity_id)
 
     def _command(self, d: TickDecision, telemetry: Telemetry | None) -> None:
         """Hand the decision to the link: enter, stream, hand back, or release a yield."""

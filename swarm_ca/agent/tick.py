@@ -36,6 +36,7 @@ Rules of a tick:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import msgspec
@@ -52,9 +53,17 @@ from swarm_ca.core import (
 )
 from swarm_ca.io.capture import Sample
 from swarm_ca.io.inbox import Inbox
+from swarm_ca.io.inbox import Snapshot as BusSnapshot
 from swarm_ca.io.keys import Category
 from swarm_ca.io.messages import Command, Encoder, Intent, TimeLimits, VehicleState
-from swarm_ca.io.world import Origin, TrackTable, build_snapshot
+from swarm_ca.io.world import (
+    Origin,
+    TrackTable,
+    aircraft_traffic,
+    build_snapshot,
+    track_traffic,
+    with_vehicle,
+)
 
 
 class OwnReport(msgspec.Struct, frozen=True, kw_only=True):
@@ -153,13 +162,33 @@ class AgentCore:
         self.origin = cfg.origin
 
     # ------------------------------------------------------------------------------------ tick
-    def tick(self, inp: TickInput) -> TickOutput:
-        """One decision tick (module rules)."""
-        cfg = self.config
-        now = inp.now_ns
+    def tick(
+        self, inp: TickInput, *, on_state: Callable[[Outgoing], None] | None = None
+    ) -> TickOutput:
+        """One decision tick (module rules); ``on_state`` as for :meth:`decide`."""
         for s in inp.samples:
             self.inbox.put(s.key, s.payload, recv_ns=s.recv_ns)
-        bus = self.inbox.poll(now_ns=now)
+        return self.decide(self.inbox.poll(now_ns=inp.now_ns), inp, on_state=on_state)
+
+    def decide(
+        self,
+        bus: BusSnapshot,
+        inp: TickInput,
+        *,
+        others: Traffic | None = None,
+        on_state: Callable[[Outgoing], None] | None = None,
+    ) -> TickOutput:
+        """The tick after its bus samples went through an inbox (rules 2-8).
+
+        Agents that share a host may share one inbox: each decides from the same ``bus``
+        snapshot (:class:`swarm_ca.agent.group.AgentGroup`), and ``others`` may pass the bus's
+        fresh aircraft already converted for ``inp.now_ns`` in this agent's frame (the agent
+        replaces its own row with its autopilot's report). ``on_state`` receives the own
+        ``VehicleState`` as soon as it is stamped, before the decision, so that it goes out
+        without waiting for it (it is then not repeated in the output).
+        """
+        cfg = self.config
+        now = inp.now_ns
         events: list[str] = []
         publish: list[Outgoing] = []
 
@@ -191,22 +220,42 @@ class AgentCore:
                 in_avoidance=bool(self.last_decision and self.last_decision.want_avoidance),
             )
         )
-        publish.append(Outgoing("state", cfg.vehicle_id, msgspec.msgpack.encode(own_state)))
+        state_out = Outgoing("state", cfg.vehicle_id, msgspec.msgpack.encode(own_state))
+        if on_state is None:
+            publish.append(state_out)
+        else:
+            on_state(state_out)
 
-        states = {vid: r.message for vid, r in bus.states.items() if vid != cfg.vehicle_id}
-        states[cfg.vehicle_id] = own_state
         reports = {sid: r.message for sid, r in bus.tracks.items()}
         p = cfg.avoidance
-        snapshot, table = build_snapshot(
-            states,
-            reports,
-            now_ns=now,
-            origin=self.origin,
-            max_age_s=cfg.max_age_s,
-            r_lat_m=p.r_lat_m,
-            vo_m=p.vo_m,
-            policy=cfg.tracks,
-        )
+        if others is None:
+            states = {vid: r.message for vid, r in bus.states.items() if vid != cfg.vehicle_id}
+            states[cfg.vehicle_id] = own_state
+            snapshot, table = build_snapshot(
+                states,
+                reports,
+                now_ns=now,
+                origin=self.origin,
+                max_age_s=cfg.max_age_s,
+                r_lat_m=p.r_lat_m,
+                vo_m=p.vo_m,
+                policy=cfg.tracks,
+            )
+        else:
+            aircraft = with_vehicle(
+                others, aircraft_traffic([own_state], now_ns=now, origin=self.origin)
+            )
+            tracks, table = track_traffic(
+                list(reports.values()),
+                aircraft=aircraft,
+                now_ns=now,
+                origin=self.origin,
+                max_age_s=cfg.max_age_s,
+                r_lat_m=p.r_lat_m,
+                vo_m=p.vo_m,
+                policy=cfg.tracks,
+            )
+            snapshot = Snapshot(aircraft, tracks)
         neighbours: dict[int, AvoidanceFlags | None] = {
             vid: AvoidanceFlags(
                 r.message.violation,

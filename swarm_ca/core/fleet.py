@@ -94,7 +94,8 @@ class Traffic:
         id_arr = id_arr.astype(np.int64)
         if n and (id_arr.min() < 1 or id_arr.max() > MAX_VEHICLE_ID):
             raise ValueError("ids must be in 1..2**32-1 (uint32, 0 is reserved)")
-        if np.unique(id_arr).shape[0] != n:
+        order = np.argsort(id_arr, kind="stable")
+        if n > 1 and not np.all(np.diff(id_arr[order]) > 0):
             raise ValueError("ids must be unique")
         pos = np.asarray(pos_enu_m, dtype=np.float64)
         if pos.shape != (n, 3):
@@ -120,7 +121,6 @@ class Traffic:
         for name, arr in (("r_lat_m", r_lat), ("vo_m", vo)):
             if arr is not None and np.any(arr <= 0.0):
                 raise ValueError(f"{name} must be > 0")
-        order = np.argsort(id_arr, kind="stable")
         return Traffic(
             ids=id_arr[order],
             pos_enu_m=pos[order],

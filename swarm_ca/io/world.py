@@ -133,6 +133,26 @@ def aircraft_traffic(states: Sequence[VehicleState], *, now_ns: int, origin: Ori
     return Traffic.create([s.vehicle_id for s in states], pos, speed, course, fpa)
 
 
+def with_vehicle(traffic: Traffic, one: Traffic) -> Traffic:
+    """``traffic`` with the single vehicle of ``one`` replacing (or added to) its row."""
+    vid = int(one.ids[0])
+    keep = traffic.ids != vid
+    return Traffic.create(
+        np.concatenate((traffic.ids[keep], one.ids)),
+        np.concatenate((traffic.pos_enu_m[keep], one.pos_enu_m)),
+        np.concatenate((traffic.speed_mps[keep], one.speed_mps)),
+        np.concatenate((traffic.course_rad[keep], one.course_rad)),
+        np.concatenate((traffic.fpa_rad[keep], one.fpa_rad)),
+    )
+
+
+def fresh_states(
+    states: Mapping[int, VehicleState], *, now_ns: int, max_age_s: float
+) -> list[VehicleState]:
+    """The states whose time of validity is within ``max_age_s`` of ``now_ns`` (rule 1)."""
+    return [s for s in states.values() if abs(now_ns - s.stamp_ns) <= max_age_s * 1e9]
+
+
 def track_traffic(
     reports: Sequence[TrackReport],
     *,
@@ -219,7 +239,7 @@ def build_snapshot(
     policy: TrackPolicy,
 ) -> tuple[Snapshot, TrackTable]:
     """The core's snapshot at ``now_ns`` from the latest validated messages."""
-    fresh = [s for s in states.values() if abs(now_ns - s.stamp_ns) <= max_age_s * 1e9]
+    fresh = fresh_states(states, now_ns=now_ns, max_age_s=max_age_s)
     aircraft = aircraft_traffic(fresh, now_ns=now_ns, origin=origin)
     tracks, table = track_traffic(
         list(reports.values()),
