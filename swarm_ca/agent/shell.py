@@ -12,7 +12,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import math
 import signal
 import time
 from collections.abc import Callable
@@ -29,18 +28,11 @@ from swarm_ca.agent.tick import (
     TickInput,
 )
 from swarm_ca.agent.ticklog import TickLogWriter
-from swarm_ca.io.autopilot import (
-    AutopilotLink,
-    AvoidanceState,
-    OwnState,
-    Telemetry,
-    open_link,
-    setpoint_for,
-)
-from swarm_ca.io.autopilot.modes import Firmware
-from swarm_ca.io.autopilot.setpoints import Setpoint, VelocityNed
+from swarm_ca.io.autopilot import AutopilotLink, Telemetry, open_link
+from swarm_ca.io.autopilot.commander import LinkCommander
 from swarm_ca.io.bus import Bus, ZenohBus
 from swarm_ca.io.capture import Capture
+from swarm_ca.io.inbox import RejectionReporter
 from swarm_ca.io.keys import Category
 from swarm_ca.io.messages import new_session_nonce
 
@@ -84,36 +76,12 @@ def own_report(t: Telemetry) -> OwnReport:
     )
 
 
-def setpoint_of(decision: TickDecision, firmware: Firmware, t: Telemetry) -> Setpoint:
-    """The autopilot setpoint that flies a decision (multirotors: the velocity vector)."""
-    if firmware in (Firmware.ARDUCOPTER, Firmware.PX4):
-        return VelocityNed(decision.vel_setpoint_ned_mps)
-    n, e, d = t.vel_ned_mps
-    h = math.hypot(n, e)
-    own = OwnState(
-        course_rad=math.atan2(n, e),
-        fpa_rad=math.atan2(-d, h),
-        speed_mps=math.hypot(h, d),
-        alt_rel_home_m=t.alt_rel_home_m,
-    )
-    return setpoint_for(
-        firmware,
-        own,
-        course_rate_radps=decision.course_rate_radps,
-        fpa_rate_radps=decision.fpa_rate_radps,
-        accel_mps2=decision.accel_mps2,
-    )
-
-
 @dataclass(slots=True)
 class Counters:
     """What the shell did, for its status lines."""
 
     ticks: int = 0
     overruns: int = 0
-    entered: int = 0
-    handed_back: int = 0
-    yielded: int = 0
 
 
 @dataclass(slots=True)
@@ -129,11 +97,13 @@ class AgentShell:
     capture: Capture = field(default_factory=Capture)
     counters: Counters = field(default_factory=Counters)
     last_decision: TickDecision | None = None
-    _task: asyncio.Task[object] | None = None
-    _was_yielded: bool = False
+    commander: LinkCommander = field(init=False)
+    reporter: RejectionReporter = field(init=False)
 
     def __post_init__(self) -> None:
         self.core = AgentCore(self.config, session=new_session_nonce())
+        self.commander = LinkCommander(self.link, self.config.vehicle_id)
+        self.reporter = RejectionReporter(logger=_LOG)
         for category in (Category.STATE, Category.TRACK, Category.INTENT):
             self.bus.subscribe(self.capture, category=category)
         self.bus.subscribe(self.capture, category=Category.CMD, entity_id=self.config.vehicle_id)
@@ -161,7 +131,10 @@ class AgentShell:
             self.log.tick(inp, out.decision)
         for event in out.events:
             _LOG.info("vehicle %d: %s", self.config.vehicle_id, event)
-        self._command(out.decision, telemetry)
+        self.commander.command(out.decision, telemetry)
+        if self.counters.ticks % max(round(self.config.rate_hz), 1) == 0:
+            # Rejections are summarised at most every 10 s; looking once a second is enough.
+            self.reporter.report(self.core.inbox.stats(), now_ns=inp.now_ns)
         self.counters.ticks += 1
         self.last_decision = out.decision
         return out.decision
@@ -169,63 +142,9 @@ class AgentShell:
     def _publish(self, msg: Outgoing) -> None:
         self.bus.publish(msg.payload, category=CATEGORY[msg.category], entity_id=msg.entity_id)
 
-    def _command(self, d: TickDecision, telemetry: Telemetry | None) -> None:
-        """Hand the decision to the link: enter, stream, hand back, or release a yield."""
-        link = self.link
-        state = link.avoidance_state
-        if link.yielded and not self._was_yielded:
-            self.counters.yielded += 1
-            _LOG.warning(
-                "vehicle %d: someone else took the autopilot (mode changed); "
-                "not commanding for this encounter",
-                self.config.vehicle_id,
-            )
-        self._was_yielded = link.yielded
-        if d.encounter_over and link.yielded:
-            link.end_encounter()
-            return
-        busy = self._task is not None and not self._task.done()
-        if d.want_avoidance and telemetry is not None and not link.yielded:
-            setpoint = setpoint_of(d, link.firmware, telemetry)
-            if state in (AvoidanceState.ACTIVE, AvoidanceState.ENTERING):
-                link.set_setpoint(setpoint)
-            elif state is AvoidanceState.IDLE and not busy:
-                link.set_setpoint(setpoint)
-                self.counters.entered += 1
-                self._task = asyncio.ensure_future(self._enter(setpoint))
-        elif (
-            not d.want_avoidance
-            and state in (AvoidanceState.ACTIVE, AvoidanceState.ENTERING)
-            and not busy
-        ):
-            self.counters.handed_back += 1
-            self._task = asyncio.ensure_future(self.link.end_avoidance())
-
-    async def _enter(self, first: Setpoint) -> object:
-        outcome = await self.link.enter_avoidance()
-        if outcome.state is AvoidanceState.ACTIVE:
-            self.link.set_setpoint(first if self.last_decision is None else self._latest(first))
-        else:
-            _LOG.warning(
-                "vehicle %d: could not enter avoidance: %s", self.config.vehicle_id, outcome.reason
-            )
-        return outcome
-
-    def _latest(self, fallback: Setpoint) -> Setpoint:
-        t = self.link.telemetry()
-        if self.last_decision is None or t is None:
-            return fallback
-        return setpoint_of(self.last_decision, self.link.firmware, t)
-
     async def close(self) -> None:
         """Hand back if avoiding, stop the link and the bus."""
-        if self._task is not None and not self._task.done():
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await self._task
-        if self.link.avoidance_state in (AvoidanceState.ACTIVE, AvoidanceState.ENTERING):
-            with contextlib.suppress(Exception):
-                await asyncio.wait_for(self.link.end_avoidance(), timeout=2.0)
+        await self.commander.close()
         await self.link.close()
         await self.bus.close()
         if self.log is not None:

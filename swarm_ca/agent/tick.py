@@ -15,19 +15,18 @@ Rules of a tick:
 3. The own-ship's state goes out on the bus every tick, stamped with its time of validity.
 4. The snapshot is every fresh state and track propagated to ``now_ns`` (``swarm_ca.io.world``);
    the own-ship's comes from its autopilot, never from the bus.
-5. The ground station's commands are followed while they are fresh and it is present
-   (``follow_gcs``). Losing either hands control to the agent's own decision in the same tick,
-   continuing from the ground station's latched flags. Control goes back to the ground station
-   only after it has been fresh for ``takeover_hysteresis_s`` and then only outside a conflict,
-   or when its command keeps the manoeuvre (same turn hand and vertical sense).
+5. The ground station's commands are followed while they are fresh (received within
+   ``max_age_s`` and before their ``valid_until_ns``) and it is present (``follow_gcs``).
+   Losing either hands control to the agent's own decision in the same tick, continuing from
+   the ground station's latched flags. Control goes back to the ground station only after it
+   has been fresh for ``takeover_hysteresis_s`` and then only outside a conflict, or when its
+   command keeps the manoeuvre (same turn hand and vertical sense).
 6. The agent's own decision (``swarm_ca.core.decide_own``) runs every tick, following or not,
    with the neighbours' flags from their fresh ``Intent`` messages.
-7. Avoidance is wanted while in conflict, and after the last conflict for at least
-   ``clear_hysteresis_s`` and as long as any aircraft or track the agent was in conflict with
-   during the encounter is still closing inside DMAX (its closest approach is ahead). Meanwhile
-   the setpoint holds the current velocity: the tangent to the protected volume that the
-   avoidance reached. Handing back earlier lets the mission steer straight back into the
-   conflict at shorter range, again and again. When avoidance is no longer wanted the encounter
+7. Avoidance is wanted while in conflict and then as the hold rule of
+   :mod:`swarm_ca.io.encounter` says (hysteresis, then while an encounter partner still closes
+   inside DMAX). Partners come from the agent's own decision, which runs every tick (rule 6),
+   also while following the ground station. When avoidance is no longer wanted the encounter
    is over (a yielded autopilot link may then be taken again in the next encounter).
 8. The tick's ``Intent`` carries the own flags and latched sense, the conflict partners and
    whether the ground station is being followed.
@@ -40,7 +39,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import msgspec
-import numpy as np
 
 from swarm_ca.agent.config import AgentConfig
 from swarm_ca.core import (
@@ -52,6 +50,7 @@ from swarm_ca.core import (
     decide_own,
 )
 from swarm_ca.io.capture import Sample
+from swarm_ca.io.encounter import Encounter, hold_step, partner_keys
 from swarm_ca.io.inbox import Inbox
 from swarm_ca.io.inbox import Snapshot as BusSnapshot
 from swarm_ca.io.keys import Category
@@ -147,9 +146,7 @@ class AgentCore:
     origin: Origin | None = None
     last_decision: TickDecision | None = None
     last_own_ns: int | None = None
-    last_conflict_ns: int | None = None
-    encounter_partners: set[tuple[int, int]] = field(default_factory=set)
-    """(0, vehicle id) and (sensor id, track id) of everyone in conflict this encounter."""
+    encounter: Encounter = field(default_factory=Encounter)
     following: _Following = field(default_factory=_Following)
 
     def __post_init__(self) -> None:
@@ -270,6 +267,8 @@ class AgentCore:
         }
         received_cmd = bus.commands.get(cfg.vehicle_id)
         command = None if received_cmd is None else received_cmd.message
+        if command is not None and command.valid_until_ns < now:
+            command = None
         gcs_ok = cfg.follow_gcs and inp.gcs_alive and command is not None
         self.memory, own_decision = decide_own(
             self.memory, snapshot, cfg.vehicle_id, neighbours=neighbours, params=p
@@ -384,20 +383,17 @@ class AgentCore:
             )
             partners = own.conflict_vehicle_ids
             track_ids = tuple(table.source(t)[1] for t in own.conflict_track_ids)
-        if in_conflict:
-            self.last_conflict_ns = now
-            self.encounter_partners |= {(0, v) for v in partners}
-            self.encounter_partners |= {table.source(t) for t in own.conflict_track_ids}
-        hyst_ns = cfg.clear_hysteresis_s * 1e9
-        recent = self.last_conflict_ns is not None and now - self.last_conflict_ns < hyst_ns
-        want = (
-            in_conflict
-            or recent
-            or (self.last_conflict_ns is not None and self._partner_closing(snapshot, table))
+        self.encounter, want = hold_step(
+            self.encounter,
+            now_ns=now,
+            in_conflict=in_conflict,
+            partners=partner_keys(own.conflict_vehicle_ids, own.conflict_track_ids, table),
+            snapshot=snapshot,
+            table=table,
+            own_id=cfg.vehicle_id,
+            clear_hysteresis_s=cfg.clear_hysteresis_s,
+            dmax_m=cfg.avoidance.dmax_m,
         )
-        if not want:
-            self.encounter_partners.clear()
-            self.last_conflict_ns = None
         return TickDecision(
             now_ns=now,
             source=source,
@@ -420,31 +416,6 @@ class AgentCore:
             tracks=len(snapshot.tracks),
         )
 
-    def _partner_closing(self, snapshot: Snapshot, table: TrackTable) -> bool:
-        """Whether an encounter partner is still closing inside DMAX (rule 7)."""
-        ac = snapshot.aircraft
-        own_row = ac.index_of(self.config.vehicle_id)
-        rows: list[tuple[object, int]] = []
-        for sensor, ident in self.encounter_partners:
-            if sensor == 0:
-                k = int(np.searchsorted(ac.ids, ident))
-                if k < len(ac) and int(ac.ids[k]) == ident:
-                    rows.append((ac, k))
-            else:
-                for k, src in enumerate(zip(table.sensor_ids, table.track_ids, strict=True)):
-                    if src == (sensor, ident):
-                        rows.append((snapshot.tracks, k))
-        if not rows:
-            return False
-        p0, v0 = _pos_vel(ac, own_row)
-        for traffic, k in rows:
-            p, v = _pos_vel(traffic, k)  # type: ignore[arg-type]
-            d = p - p0
-            r = float(np.linalg.norm(d))
-            if r < self.config.avoidance.dmax_m and float(np.dot(d, v - v0)) < 0.0:
-                return True
-        return False
-
     def _intent(self, stamp_ns: int, d: TickDecision, source: str) -> Outgoing:
         f = self.memory.flags
         intent = self.encoder.stamp(
@@ -464,12 +435,6 @@ class AgentCore:
             )
         )
         return Outgoing("intent", self.config.vehicle_id, msgspec.msgpack.encode(intent))
-
-
-def _pos_vel(traffic: Traffic, k: int) -> tuple[np.ndarray, np.ndarray]:
-    s, c, g = traffic.speed_mps[k], traffic.course_rad[k], traffic.fpa_rad[k]
-    v = np.array([s * np.cos(g) * np.cos(c), s * np.cos(g) * np.sin(c), s * np.sin(g)])
-    return traffic.pos_enu_m[k], v
 
 
 def _same_manoeuvre(own: Decision, command: Command) -> bool:

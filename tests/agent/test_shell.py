@@ -106,8 +106,8 @@ async def test_enters_guided_streams_setpoints_and_hands_back() -> None:
     # Handed back to the mission (AUTO) after the encounter.
     assert states[-1] is AvoidanceState.IDLE
     assert link.mode == "AUTO"
-    assert trial.shell.counters.entered == 1
-    assert trial.shell.counters.handed_back == 1
+    assert trial.shell.commander.counters.entered == 1
+    assert trial.shell.commander.counters.handed_back == 1
 
 
 @pytest.mark.asyncio
@@ -132,14 +132,14 @@ async def test_someone_else_taking_the_vehicle_is_respected_for_the_encounter() 
     assert trial.shell.last_decision.in_conflict
     assert len(link.setpoints) == n_setpoints
     assert link.mode == "RTL"
-    assert trial.shell.counters.yielded == 1
+    assert trial.shell.commander.counters.yielded == 1
     # Once the encounter is over the link is released for the next one, still in RTL.
     while not trial.shell.last_decision.encounter_over:
         await trial.step(k)
         k += 1
     assert link.avoidance_state is AvoidanceState.IDLE
     assert link.mode == "RTL"
-    assert trial.shell.counters.entered == 1
+    assert trial.shell.commander.counters.entered == 1
 
 
 @pytest.mark.asyncio
