@@ -33,10 +33,10 @@ import numpy as np
 
 from swarm_ca.agent.config import AgentConfig
 from swarm_ca.agent.group import AgentGroup
-from swarm_ca.agent.tick import CATEGORY, Outgoing, OwnReport
+from swarm_ca.agent.tick import CATEGORY, OwnReport
 from swarm_ca.io.bus import ZenohBus
 from swarm_ca.io.bus_config import BusConfig
-from swarm_ca.io.capture import Capture
+from swarm_ca.io.capture import Capture, Outgoing
 from swarm_ca.io.keys import Category, parse_key
 from swarm_ca.io.messages import decode
 from swarm_ca.io.world import Origin

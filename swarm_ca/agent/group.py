@@ -12,8 +12,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 
 from swarm_ca.agent.config import AgentConfig
-from swarm_ca.agent.tick import AgentCore, Outgoing, OwnReport, TickInput, TickOutput
-from swarm_ca.io.capture import Sample
+from swarm_ca.agent.tick import AgentCore, OwnReport, TickInput, TickOutput
+from swarm_ca.io.capture import Outgoing, Sample
 from swarm_ca.io.inbox import Inbox
 from swarm_ca.io.messages import TimeLimits
 from swarm_ca.io.world import aircraft_traffic, fresh_states

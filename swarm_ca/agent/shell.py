@@ -22,7 +22,6 @@ from swarm_ca.agent.config import AgentConfig
 from swarm_ca.agent.tick import (
     CATEGORY,
     AgentCore,
-    Outgoing,
     OwnReport,
     TickDecision,
     TickInput,
@@ -31,7 +30,7 @@ from swarm_ca.agent.ticklog import TickLogWriter
 from swarm_ca.io.autopilot import AutopilotLink, Telemetry, open_link
 from swarm_ca.io.autopilot.commander import LinkCommander
 from swarm_ca.io.bus import Bus, ZenohBus
-from swarm_ca.io.capture import Capture
+from swarm_ca.io.capture import Capture, Outgoing
 from swarm_ca.io.inbox import RejectionReporter
 from swarm_ca.io.keys import Category
 from swarm_ca.io.messages import new_session_nonce

@@ -49,7 +49,7 @@ from swarm_ca.core import (
     Traffic,
     decide_own,
 )
-from swarm_ca.io.capture import Sample
+from swarm_ca.io.capture import Outgoing, Sample
 from swarm_ca.io.encounter import Encounter, hold_step, partner_keys
 from swarm_ca.io.inbox import Inbox
 from swarm_ca.io.inbox import Snapshot as BusSnapshot
@@ -109,14 +109,6 @@ class TickDecision(msgspec.Struct, frozen=True, kw_only=True):
     conflict_track_ids: tuple[int, ...]
     neighbours: int
     tracks: int
-
-
-class Outgoing(msgspec.Struct, frozen=True, array_like=True):
-    """A message to publish: its category, key id and payload."""
-
-    category: str
-    entity_id: int
-    payload: bytes
 
 
 class TickOutput(msgspec.Struct, frozen=True, kw_only=True):

@@ -23,6 +23,14 @@ class Sample(msgspec.Struct, frozen=True, array_like=True):
     recv_ns: int
 
 
+class Outgoing(msgspec.Struct, frozen=True, array_like=True):
+    """A message a tick wants published: its category, key id and payload."""
+
+    category: str
+    entity_id: int
+    payload: bytes
+
+
 class Capture:
     """Latest sample per key between ticks (a bus :class:`~swarm_ca.io.bus.Sink`).
 

@@ -1,0 +1,230 @@
+"""The ground station's imperative shell: bus, MAVLink hub, clock and view around :class:`GcsCore`.
+
+One :meth:`GcsShell.step` is one decision tick: drain the bus capture, read the bridged
+aircraft's latest telemetry, run the core, publish every command (then the bridged states),
+hand each bridged aircraft's decision to its link, and pass the tick to the operator's view.
+Links stream setpoints at their own fixed rate, latest value only, and yield when someone else
+takes a vehicle; the shell never queues anything. :func:`run_gcs` drives steps at the
+configured rate on the host clock until asked to stop.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Protocol
+
+from swarm_ca.gcs.config import GcsConfig
+from swarm_ca.gcs.tick import BridgedReport, GcsCore, GcsTickInput, GcsTickOutput
+from swarm_ca.io.autopilot.commander import LinkCommander
+from swarm_ca.io.bus import Bus, ZenohBus
+from swarm_ca.io.capture import Capture, Outgoing
+from swarm_ca.io.inbox import RejectionReporter
+from swarm_ca.io.keys import Category
+from swarm_ca.io.messages import new_session_nonce
+
+if TYPE_CHECKING:
+    from swarm_ca.io.autopilot.pymavlink_link import MavlinkHub
+
+_LOG = logging.getLogger("swarm_ca.gcs")
+
+CATEGORY = {"state": Category.STATE, "cmd": Category.CMD, "track": Category.TRACK}
+
+
+class UtcClock(Protocol):
+    """The shell's time: UTC nanoseconds (for stamps)."""
+
+    def utc_ns(self) -> int:
+        """UTC now, integer ns."""
+        ...
+
+
+class HostClock:
+    """The host's clock."""
+
+    def utc_ns(self) -> int:
+        """``time.time_ns()``."""
+        return time.time_ns()
+
+
+@dataclass(slots=True)
+class Counters:
+    """What the shell did, for its status lines."""
+
+    ticks: int = 0
+    overruns: int = 0
+    commands: int = 0
+    tick_s_max: float = 0.0
+
+
+@dataclass(slots=True)
+class GcsShell:
+    """One ground station: a core, a bus, optionally a MAVLink hub; :meth:`step` is one tick."""
+
+    config: GcsConfig
+    bus: Bus
+    hub: MavlinkHub | None = None
+    clock: UtcClock = field(default_factory=HostClock)
+    on_tick: Callable[[GcsTickOutput], None] | None = None
+    """Called after every tick (the operator's view)."""
+    core: GcsCore = field(init=False)
+    capture: Capture = field(default_factory=Capture)
+    counters: Counters = field(default_factory=Counters)
+    commanders: dict[int, LinkCommander] = field(default_factory=dict)
+    reporter: RejectionReporter = field(init=False)
+    last: GcsTickOutput | None = None
+
+    def __post_init__(self) -> None:
+        self.core = GcsCore(self.config, session=new_session_nonce())
+        self.reporter = RejectionReporter(logger=_LOG)
+        for category in (Category.STATE, Category.TRACK, Category.INTENT):
+            self.bus.subscribe(self.capture, category=category)
+        self.bus.declare_presence(role="gcs", entity_id=self.config.gcs_id)
+
+    def _bridged(self) -> list[BridgedReport]:
+        if self.hub is None:
+            return []
+        reports = []
+        for vid in self.hub.vehicle_ids():
+            t = self.hub.vehicle(vid).telemetry()
+            if t is None:
+                continue
+            reports.append(
+                BridgedReport(
+                    vehicle_id=vid,
+                    lat_deg=t.lat_deg,
+                    lon_deg=t.lon_deg,
+                    alt_msl_m=t.alt_msl_m,
+                    vel_ned_mps=t.vel_ned_mps,
+                    stamp_ns=t.position_stamp_ns,
+                    mode=t.mode,
+                )
+            )
+        return reports
+
+    def step(self) -> GcsTickOutput:
+        """One decision tick (see the module docstring)."""
+        started = time.perf_counter()
+        inp = GcsTickInput(
+            now_ns=self.clock.utc_ns(), samples=self.capture.drain(), bridged=self._bridged()
+        )
+        out = self.core.tick(inp)
+        # Commands first: they are what an aircraft in conflict is waiting for.
+        for msg in sorted(out.publish, key=lambda m: m.category != "cmd"):
+            self._publish(msg)
+        self.counters.commands += len(out.commands)
+        if self.hub is not None:
+            for vid, vc in out.commands.items():
+                if not vc.bridged:
+                    continue
+                link = self.hub.vehicle(vid)
+                commander = self.commanders.get(vid)
+                if commander is None:
+                    commander = self.commanders[vid] = LinkCommander(link, vid)
+                commander.command(vc, link.telemetry())
+        for event in out.events:
+            _LOG.info("%s", event)
+        if self.counters.ticks % max(round(self.config.rate_hz), 1) == 0:
+            self.reporter.report(self.core.inbox.stats(), now_ns=inp.now_ns)
+        if self.on_tick is not None:
+            self.on_tick(out)
+        self.counters.ticks += 1
+        self.counters.tick_s_max = max(self.counters.tick_s_max, time.perf_counter() - started)
+        self.last = out
+        return out
+
+    def _publish(self, msg: Outgoing) -> None:
+        self.bus.publish(msg.payload, category=CATEGORY[msg.category], entity_id=msg.entity_id)
+
+    async def close(self) -> None:
+        """Hand every bridged aircraft back, stop the hub and the bus."""
+        for commander in self.commanders.values():
+            await commander.close()
+        if self.hub is not None:
+            await self.hub.close()
+        await self.bus.close()
+
+
+async def run_gcs(
+    config: GcsConfig,
+    *,
+    stop: asyncio.Event | None = None,
+    status_every_s: float = 10.0,
+    on_ready: Callable[[GcsShell], None] | None = None,
+    on_tick: Callable[[GcsTickOutput], None] | None = None,
+) -> int:
+    """Run the ground station until ``stop`` is set (or SIGINT/SIGTERM); returns the status."""
+    stop = stop or asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, stop.set)
+    bus = await ZenohBus.open(fleet=config.fleet, config=config.bus)
+    hub = None
+    if config.hub is not None:
+        from swarm_ca.io.autopilot import open_hub
+
+        try:
+            hub = await open_hub(
+                config.hub.url,
+                vehicle_ids=dict(config.hub.vehicles) or None,
+                system_ids=frozenset(config.hub.vehicles) or None,
+            )
+        except BaseException:
+            await bus.close()
+            raise
+    shell = GcsShell(config, bus, hub, on_tick=on_tick)
+    if on_ready is not None:
+        on_ready(shell)
+    _LOG.info(
+        "ground station %d running at %.1f Hz on fleet %r%s",
+        config.gcs_id,
+        config.rate_hz,
+        config.fleet,
+        "" if config.hub is None else f" (MAVLink hub {config.hub.url})",
+    )
+    period_s = 1.0 / config.rate_hz
+    next_s = time.monotonic()
+    last_status = next_s
+    try:
+        while not stop.is_set():
+            shell.step()
+            next_s += period_s
+            now = time.monotonic()
+            if now > next_s:
+                shell.counters.overruns += 1
+                next_s = now
+            if now - last_status >= status_every_s:
+                last_status = now
+                _status(shell)
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(stop.wait(), timeout=max(next_s - now, 0.0))
+    finally:
+        await shell.close()
+    return 0
+
+
+def _status(shell: GcsShell) -> None:
+    stats = shell.core.inbox.stats()
+    last = shell.last
+    n_conflict = 0 if last is None else sum(c.in_conflict for c in last.commands.values())
+    _LOG.info(
+        "%d ticks (%d overruns, slowest %.1f ms); commanding %d aircraft, %d in conflict, "
+        "%d tracks; bus used %d, rejected %d %s, superseded %d; bridged %s",
+        shell.counters.ticks,
+        shell.counters.overruns,
+        shell.counters.tick_s_max * 1e3,
+        0 if last is None else len(last.commands),
+        n_conflict,
+        0 if last is None else len(last.snapshot.tracks),
+        stats.used,
+        stats.rejected_total,
+        {k.value: v for k, v in stats.rejected.items()},
+        shell.capture.superseded,
+        [] if shell.hub is None else shell.hub.vehicle_ids(),
+    )
