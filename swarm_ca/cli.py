@@ -31,6 +31,12 @@ def _demo(argv: Sequence[str]) -> int:
     return demo_main(argv)
 
 
+def _gcs(argv: Sequence[str]) -> int:
+    from swarm_ca.gcs.cli import main as gcs_main
+
+    return gcs_main(argv)
+
+
 def _router(argv: Sequence[str]) -> int:
     from swarm_ca.io.router import main as router_main
 
@@ -41,6 +47,7 @@ COMMANDS: dict[str, tuple[str, Callable[[Sequence[str]], int]]] = {
     "demo": ("a multi-process trial: router, simulated copters, one agent each", _demo),
     "scenarios": ("fly the thesis's ideal encounters (or a file) and report", _scenarios),
     "agent": ("run one aircraft's avoidance agent (MAVLink + Zenoh)", _agent),
+    "gcs": ("run the ground station: commands for every aircraft (centralised)", _gcs),
     "replay": ("re-run an agent's decisions from its tick log", _replay),
     "router": ("run a Zenoh router for the swarm bus", _router),
 }
