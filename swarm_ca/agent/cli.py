@@ -12,6 +12,7 @@ from pathlib import Path
 from swarm_ca.agent.config import AgentConfig, ConfigError, config_from_mapping, load_config
 from swarm_ca.agent.shell import run_agent
 from swarm_ca.io.autopilot import LinkError
+from swarm_ca.io.bus import BusOpenError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -39,6 +40,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--rate-hz", type=float, help="decision rate (default 10)")
     p.add_argument("--origin", help="local frame origin LAT,LON[,ALT_M]")
     p.add_argument("--log", type=Path, help="write a tick log for `swarm-ca replay`")
+    p.add_argument(
+        "--no-follow-gcs",
+        action="store_true",
+        help="never fly the ground station's commands (decide alone even when one is present)",
+    )
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return p
 
@@ -63,6 +69,8 @@ def build_config(a: argparse.Namespace) -> AgentConfig:
             data["origin"] = [float(v) for v in a.origin.split(",")]
         except ValueError as exc:
             raise ConfigError(f"--origin: expected LAT,LON[,ALT_M], got {a.origin!r}") from exc
+    if a.no_follow_gcs:
+        data["gcs"] = {"follow": False}
     zen: dict[str, object] = {}
     if a.connect:
         zen["connect"] = list(a.connect)
@@ -89,6 +97,9 @@ def build_config(a: argparse.Namespace) -> AgentConfig:
                     )
                     if v is not None
                 }
+            if "gcs" in data:
+                merged["gcs"] = {**merged.get("gcs", {}), "follow": False}
+                del data["gcs"]
             merged.update(data)
             return config_from_mapping(merged, source=f"{a.config} with options")
         return base
@@ -111,6 +122,9 @@ def main(argv: Sequence[str]) -> int:
         return 2
     try:
         return asyncio.run(run_agent(config))
+    except BusOpenError as exc:
+        print(f"swarm-ca agent: bus: {exc}", file=sys.stderr)
+        return 3
     except LinkError as exc:
         print(f"swarm-ca agent: autopilot: {exc}", file=sys.stderr)
         return 3

@@ -13,6 +13,7 @@ from typing import Any
 from swarm_ca.gcs.config import ConfigError, GcsConfig, config_from_mapping, load_config
 from swarm_ca.gcs.shell import run_gcs
 from swarm_ca.io.autopilot import LinkError
+from swarm_ca.io.bus import BusOpenError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -125,6 +126,9 @@ def main(argv: Sequence[str]) -> int:
         return 2
     try:
         return asyncio.run(run_gcs(config))
+    except BusOpenError as exc:
+        print(f"swarm-ca gcs: bus: {exc}", file=sys.stderr)
+        return 3
     except LinkError as exc:
         print(f"swarm-ca gcs: MAVLink: {exc}", file=sys.stderr)
         return 3

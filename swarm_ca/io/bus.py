@@ -51,6 +51,10 @@ _LOG: Final = logging.getLogger(__name__)
 ClockNs = Callable[[], int]
 
 
+class BusOpenError(Exception):
+    """The Zenoh session could not be opened (bad configuration, nobody to connect to)."""
+
+
 class Sink(Protocol):
     """Where a subscription delivers samples; :class:`~swarm_ca.io.inbox.Inbox` is one."""
 
@@ -244,8 +248,16 @@ class ZenohBus:
             UTC clock in ns for receive times; ``time.time_ns`` by default.
         """
         validate_name(fleet)
-        z_config = to_zenoh_config(BusConfig() if config is None else config)
-        session = await asyncio.to_thread(zenoh.open, z_config)
+        cfg = BusConfig() if config is None else config
+        try:
+            z_config = to_zenoh_config(cfg)
+            session = await asyncio.to_thread(zenoh.open, z_config)
+        except zenoh.ZError as err:
+            where = ", ".join(cfg.connect or ()) or cfg.config_file or "the configured endpoints"
+            raise BusOpenError(
+                f"cannot open the Zenoh session ({cfg.mode or 'peer'} mode, {where}): {err}. "
+                "Is a router listening there (swarm-ca router --listen ENDPOINT)?"
+            ) from err
         bus = cls(session, fleet=fleet, loop=asyncio.get_running_loop(), clock_ns=clock_ns)
         try:
             bus._liveliness_subscriber = session.liveliness().declare_subscriber(
