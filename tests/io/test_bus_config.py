@@ -42,6 +42,22 @@ def test_every_deploy_file_parses(path: Path) -> None:
         assert "127.0.0.1" in endpoint or "localhost" in endpoint
 
 
+@pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)
+def test_every_deploy_file_loads_through_bus_config(path: Path) -> None:
+    # What a shell does with `config_file`: the file is the base and, with no option set,
+    # nothing of ours is laid over it (module rule 2).
+    loaded = to_zenoh_config(BusConfig(config_file=str(path)))
+    plain = zenoh.Config.from_file(path)
+    for key in (
+        "mode",
+        "scouting/multicast/enabled",
+        "transport/link/tx/lease",
+        "listen",
+        "connect",
+    ):
+        assert get(loaded, key) == get(plain, key), key
+
+
 @pytest.mark.parametrize("name", ["router-secure.json5", "client-secure.json5"])
 def test_secure_files_use_mutual_tls_only(name: str) -> None:
     config = zenoh.Config.from_file(DEPLOY / name)
