@@ -8,8 +8,9 @@ import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-from swarm_ca.agent.config import AgentConfig, ConfigError, config_from_mapping, load_config
+from swarm_ca.agent.config import AgentConfig, ConfigError, config_from_mapping, read_toml
 from swarm_ca.agent.shell import run_agent
 from swarm_ca.io.autopilot import LinkError
 from swarm_ca.io.bus import BusOpenError
@@ -50,18 +51,12 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def build_config(a: argparse.Namespace) -> AgentConfig:
-    """The configuration from the file (if any) and the options."""
-    data: dict[str, object] = {}
-    if a.vehicle_id is not None:
-        data["vehicle_id"] = a.vehicle_id
-    if a.fleet is not None:
-        data["fleet"] = a.fleet
-    if a.mavlink is not None:
-        data["mavlink"] = a.mavlink
-    if a.system_id is not None:
-        data["system_id"] = a.system_id
-    if a.rate_hz is not None:
-        data["rate_hz"] = a.rate_hz
+    """The configuration from the file (if any) with the options on top, table by table."""
+    data: dict[str, Any] = {} if a.config is None else read_toml(a.config)
+    source = "options" if a.config is None else f"{a.config} with options"
+    for name in ("vehicle_id", "fleet", "mavlink", "system_id", "rate_hz"):
+        if getattr(a, name) is not None:
+            data[name] = getattr(a, name)
     if a.log is not None:
         data["log"] = str(a.log)
     if a.origin is not None:
@@ -70,42 +65,16 @@ def build_config(a: argparse.Namespace) -> AgentConfig:
         except ValueError as exc:
             raise ConfigError(f"--origin: expected LAT,LON[,ALT_M], got {a.origin!r}") from exc
     if a.no_follow_gcs:
-        data["gcs"] = {"follow": False}
-    zen: dict[str, object] = {}
+        data["gcs"] = {**data.get("gcs", {}), "follow": False}
+    zen = dict(data.get("zenoh", {}))
     if a.connect:
         zen["connect"] = list(a.connect)
     if a.zenoh_config is not None:
         zen["config"] = str(a.zenoh_config)
     if a.zenoh_mode is not None:
         zen["mode"] = a.zenoh_mode
-    if a.config is not None:
-        base = load_config(a.config)
-        if zen:
-            data["zenoh"] = zen
-        if data:
-            from swarm_ca.agent.ticklog import config_to_mapping
-
-            merged = config_to_mapping(base)
-            if base.bus is not None and "zenoh" not in data:
-                data["zenoh"] = {
-                    k: v
-                    for k, v in (
-                        ("config", base.bus.config_file),
-                        ("mode", base.bus.mode),
-                        ("connect", base.bus.connect),
-                        ("listen", base.bus.listen),
-                    )
-                    if v is not None
-                }
-            if "gcs" in data:
-                merged["gcs"] = {**merged.get("gcs", {}), "follow": False}
-                del data["gcs"]
-            merged.update(data)
-            return config_from_mapping(merged, source=f"{a.config} with options")
-        return base
-    zen.setdefault("mode", "client")
     data["zenoh"] = zen
-    return config_from_mapping(data, source="options")
+    return config_from_mapping(data, source=source)
 
 
 def main(argv: Sequence[str]) -> int:

@@ -87,6 +87,12 @@ class AgentConfig:
                 raise ConfigError(f"{name} must be a positive number, got {v!r}")
         if self.rate_hz > 100:
             raise ConfigError(f"rate_hz must be at most 100, got {self.rate_hz}")
+        if abs(self.avoidance.dt_s * self.rate_hz - 1.0) > 1e-9:
+            raise ConfigError(
+                f"avoidance.dt_s ({self.avoidance.dt_s} s) must be the decision period "
+                f"1 / rate_hz = {1.0 / self.rate_hz:g} s (the Kestrel commands integrate over it);"
+                " leave it out to have it set from rate_hz"
+            )
 
     @property
     def period_ns(self) -> int:
@@ -153,6 +159,10 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "config") -> A
             zen = dict(data["zenoh"])
             if "config" in zen:
                 zen["config_file"] = zen.pop("config")
+            if "config_file" not in zen:
+                # Vehicles are clients of a router unless told otherwise (DESIGN.md §3); a
+                # Zenoh file, when given, says for itself.
+                zen.setdefault("mode", "client")
             kw["bus"] = msgspec.convert(zen, BusConfig)
         except (msgspec.ValidationError, ValueError, TypeError) as exc:
             raise ConfigError(f"{source}: zenoh: {exc}") from exc
@@ -167,11 +177,14 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "config") -> A
             kw["follow_gcs"] = gcs["follow"]
         if "takeover_hysteresis_s" in gcs:
             kw["takeover_hysteresis_s"] = gcs["takeover_hysteresis_s"]
-    if "avoidance" in data:
-        try:
-            kw["avoidance"] = AvoidanceParams.from_mapping(data["avoidance"])
-        except (ValueError, TypeError) as exc:
-            raise ConfigError(f"{source}: avoidance: {exc}") from exc
+    avoidance = dict(data.get("avoidance", {}))
+    rate = kw.get("rate_hz", 10.0)
+    if "dt_s" not in avoidance and isinstance(rate, int | float) and rate > 0:
+        avoidance["dt_s"] = 1.0 / rate
+    try:
+        kw["avoidance"] = AvoidanceParams.from_mapping(avoidance)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{source}: avoidance: {exc}") from exc
     if "tracks" in data:
         try:
             kw["tracks"] = TrackPolicy(**data["tracks"])
@@ -185,15 +198,21 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "config") -> A
         raise ConfigError(f"{source}: {exc}") from exc
 
 
-def load_config(path: str | Path, **overrides: Any) -> AgentConfig:
-    """Read a TOML file; keyword overrides (not None) replace its values."""
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """A TOML file as a mapping; :class:`ConfigError` when it cannot be read or parsed."""
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
+        return tomllib.loads(p.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read: {exc.strerror}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
+
+
+def load_config(path: str | Path, **overrides: Any) -> AgentConfig:
+    """Read a TOML file; keyword overrides (not None) replace its values."""
+    p = Path(path)
+    data = read_toml(p)
     merged = {**data, **{k: v for k, v in overrides.items() if v is not None}}
     return config_from_mapping(merged, source=str(p))
 

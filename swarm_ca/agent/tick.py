@@ -12,7 +12,8 @@ Rules of a tick:
    reason, or superseded; the newest fresh message per key is held until it goes stale.
 2. Without a fresh own report the agent decides nothing new: it keeps its last decision for at
    most ``max_age_s``, then stops wanting avoidance (the autopilot's own timeouts take over).
-3. The own-ship's state goes out on the bus every tick, stamped with its time of validity.
+3. The own-ship's state goes out on the bus every tick that has a fresh own report, stamped
+   with its time of validity (rule 2: without one there is nothing true to say).
 4. The snapshot is every fresh state and track propagated to ``now_ns`` (``swarm_ca.io.world``);
    the own-ship's comes from its autopilot, never from the bus.
 5. The ground station's commands are followed while they are fresh (received within

@@ -93,7 +93,6 @@ def build_config(a: argparse.Namespace) -> GcsConfig:
         zen["config"] = str(a.zenoh_config)
     if a.zenoh_mode is not None:
         zen["mode"] = a.zenoh_mode
-    zen.setdefault("mode", "client")
     data["zenoh"] = zen
     if a.mavlink is not None or a.mavlink_vehicles is not None:
         mav = dict(data.get("mavlink", {}))

@@ -131,6 +131,12 @@ class GcsConfig:
                 raise ConfigError(f"{name} must be a positive number, got {v!r}")
         if self.rate_hz > 100:
             raise ConfigError(f"rate_hz must be at most 100, got {self.rate_hz}")
+        if abs(self.avoidance.dt_s * self.rate_hz - 1.0) > 1e-9:
+            raise ConfigError(
+                f"avoidance.dt_s ({self.avoidance.dt_s} s) must be the decision period "
+                f"1 / rate_hz = {1.0 / self.rate_hz:g} s (the Kestrel commands integrate over it);"
+                " leave it out to have it set from rate_hz"
+            )
         if self.command_validity_s < 1.0 / self.rate_hz:
             raise ConfigError(
                 f"command_validity_s ({self.command_validity_s}) must be at least one decision "
@@ -218,6 +224,8 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "config") -> G
             zen = dict(data["zenoh"])
             if "config" in zen:
                 zen["config_file"] = zen.pop("config")
+            if "config_file" not in zen:
+                zen.setdefault("mode", "client")
             try:
                 kw["bus"] = msgspec.convert(zen, BusConfig)
             except (msgspec.ValidationError, ValueError) as exc:
@@ -242,11 +250,14 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "config") -> G
                 save=Path(str(view["save"])) if view.get("save") else None,
                 rate_hz=float(view.get("rate_hz", 5.0)),
             )
-        if "avoidance" in data:
-            try:
-                kw["avoidance"] = AvoidanceParams.from_mapping(data["avoidance"])
-            except (ValueError, TypeError) as exc:
-                raise ConfigError(f"avoidance: {exc}") from exc
+        avoidance = dict(data.get("avoidance", {}))
+        rate = kw.get("rate_hz", 10.0)
+        if "dt_s" not in avoidance and isinstance(rate, int | float) and rate > 0:
+            avoidance["dt_s"] = 1.0 / rate
+        try:
+            kw["avoidance"] = AvoidanceParams.from_mapping(avoidance)
+        except (ValueError, TypeError) as exc:
+            raise ConfigError(f"avoidance: {exc}") from exc
         if "tracks" in data:
             try:
                 kw["tracks"] = TrackPolicy(**data["tracks"])
