@@ -15,7 +15,9 @@ Rules (shared by the agent and the ground station):
 3. A non-cooperative track's protected volume grows with its uncertainty and age:
    ``R = R0 + k * sqrt(s_ph^2 + (s_vh * age)^2)`` laterally and
    ``VO = VO0 + k * sqrt(s_pv^2 + (s_vv * age)^2)`` vertically (1-sigma position and velocity
-   uncertainty, horizontal and vertical; k = 2 by default, about 95 %).
+   uncertainty; the horizontal sigmas are per axis, east and north). k = 2 by default: the
+   true position lies within the widening 95 % of the time vertically, but only
+   1 - exp(-k^2 / 2) = 86 % horizontally (a circular error); 95 % there needs k = 2.45.
 4. A track is suppressed when it is a fleet aircraft seen again: its ``vehicle_id_hint`` names
    a cooperative aircraft of the snapshot (an own ADS-B echo included), or it lies within
    ``echo_gate_m`` of one with a velocity within ``echo_gate_mps``. Non-cooperative tracks never
