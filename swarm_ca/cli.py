@@ -50,6 +50,10 @@ COMMANDS: dict[str, tuple[str, Callable[[Sequence[str]], int]]] = {
     "gcs": ("run the ground station: commands for every aircraft (centralised)", _gcs),
     "replay": ("re-run an agent's decisions from its tick log", _replay),
     "router": ("run a Zenoh router for the swarm bus", _router),
+    "bridge": (
+        "publish ADS-B or Remote ID traffic as sensor tracks",
+        lambda argv: __import__("swarm_ca.io.tracks.bridge", fromlist=["main"]).main(argv),
+    ),
 }
 
 
