@@ -54,6 +54,10 @@ COMMANDS: dict[str, tuple[str, Callable[[Sequence[str]], int]]] = {
         "publish ADS-B or Remote ID traffic as sensor tracks",
         lambda argv: __import__("swarm_ca.io.tracks.bridge", fromlist=["main"]).main(argv),
     ),
+    "view": (
+        "watch a fleet's bus in the rerun viewer (web viewer on 127.0.0.1 and/or a .rrd file)",
+        lambda argv: __import__("swarm_ca.gcs.view_cli", fromlist=["main"]).main(argv),
+    ),
 }
 
 
