@@ -1,19 +1,32 @@
-"""``swarm-ca demo``: a real multi-process trial of the decentralised swarm on loopback.
+"""``swarm-ca demo``: a real multi-process trial of the swarm on loopback, in three modes.
 
 It starts, as separate processes, a Zenoh router (``swarm-ca router``), simulated ArduCopter
-vehicles (``python -m sim.vehicle``) flying back-and-forth route-surveillance legs, and one
-agent (``swarm-ca agent``) per vehicle; it flies a non-cooperative intruder itself and publishes
-its true position as tracks. The legs are laid out for three encounters that would collide
-without avoidance, far apart from each other:
+vehicles (``python -m sim.vehicle``) flying back-and-forth route-surveillance legs, an agent
+(``swarm-ca agent``) per aircraft that has a companion computer, and in the centralised and
+mixed modes the ground station (``swarm-ca gcs``). It flies the non-cooperative intruders itself.
+The legs are laid out for encounters that would collide without avoidance, far apart:
 
 - **head-on**: two aircraft on one leg, 180 degrees out of phase (Ch. IV §2.1);
 - **three-ship**: three aircraft on legs 120 degrees apart through one point;
-- **intruder**: one aircraft against a non-cooperative intruder flying its leg the other way.
+- **intruder**: one aircraft against a non-cooperative intruder flying its leg the other way;
+- **adsb** (mixed mode): one aircraft against an intruder its autopilot hears on ADS-B.
 
-The demo watches the bus (every ``VehicleState`` and ``Intent``), prints progress, and at the end
-prints a per-pair table (minimum lateral separation, minimum slant range, CPA time, time in
-avoidance, deviation from the route) and writes PNG plots and a rerun recording. It stops every
-process it started, by PID, also on Ctrl-C.
+Modes (``--mode``):
+
+- ``decentralised``: every aircraft has an agent deciding its own avoidance; the intruder's
+  true position is published as a track (a perfect sensor).
+- ``centralised``: the ground station decides for everyone and publishes the commands; every
+  agent flies them (and would take over if the ground station were lost); the intruder is seen
+  by the simulated sensor (``sim.sensor``, a ground radar at the leg's centre).
+- ``mixed``: aircraft 1 and 5 decide alone, 2, 4 and 6 follow the ground station, 3 and 7 have
+  no companion computer and are flown by the ground station over its MAVLink link (one
+  connection, two system ids); intruders come through the simulated sensor and, for aircraft
+  7, through ADS-B (``ADSB_VEHICLE`` from its autopilot, bridged to tracks by the ground station).
+
+The demo watches the bus, prints progress, and at the end prints a per-pair table (minimum
+lateral separation, minimum slant range, CPA time, time in avoidance, deviation from the route)
+and who flew each aircraft's avoidance, and writes PNG plots and a rerun recording. It stops
+every process it started, by PID, also on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -21,6 +34,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import itertools
 import json
 import math
 import os
@@ -35,12 +49,15 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.sensor import Mount, SimulatedSensor
+from sim.sensor import preset as sensor_preset
 from sim.vehicle.spawn import free_port
 from swarm_ca.io.bus import ZenohBus
 from swarm_ca.io.bus_config import BusConfig
-from swarm_ca.io.capture import Capture
+from swarm_ca.io.capture import Capture, Sample
 from swarm_ca.io.keys import Category, parse_key
 from swarm_ca.io.messages import (
+    Command,
     Encoder,
     Intent,
     Rejected,
@@ -69,10 +86,26 @@ class Leg:
     centre_enu_m: tuple[float, float]
     course_deg: float
     """True course of the first pass, clockwise from north."""
+    role: str = "agent"
+    """"agent" (decides alone), "follow" (an agent following the ground station) or "bridged"
+    (no companion computer: the ground station flies it over its MAVLink link)."""
 
 
-def layout(groups: Sequence[str] = ("head-on", "three-ship", "intruder")) -> list[Leg]:
-    """The demo's legs: a head-on pair, a three-ship and a single aircraft (module docstring)."""
+MODES = ("decentralised", "centralised", "mixed")
+DEFAULT_GROUPS = {
+    "decentralised": ("head-on", "three-ship", "intruder"),
+    "centralised": ("head-on", "three-ship", "intruder"),
+    "mixed": ("head-on", "three-ship", "intruder", "adsb"),
+}
+MIXED_ROLES = {1: "agent", 2: "follow", 3: "bridged", 4: "follow", 5: "agent", 6: "follow"}
+MIXED_ROLES[7] = "bridged"
+ROLE_NAMES = {"agent": "own agent", "follow": "agent following GCS", "bridged": "GCS MAVLink"}
+
+
+def layout(
+    groups: Sequence[str] = DEFAULT_GROUPS["decentralised"], mode: str = "decentralised"
+) -> list[Leg]:
+    """The demo's legs and who flies each (module docstring)."""
     legs = {
         "head-on": [Leg(1, "head-on", (0.0, 0.0), 0.0), Leg(2, "head-on", (0.0, 0.0), 180.0)],
         "three-ship": [
@@ -81,8 +114,18 @@ def layout(groups: Sequence[str] = ("head-on", "three-ship", "intruder")) -> lis
             Leg(5, "three-ship", (2500.0, 0.0), 240.0),
         ],
         "intruder": [Leg(6, "intruder", (5000.0, 0.0), 90.0)],
+        "adsb": [Leg(7, "adsb", (7500.0, 0.0), 90.0)],
     }
-    return [leg for g in groups for leg in legs[g]]
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    out = []
+    for g in groups:
+        for leg in legs[g]:
+            role = {"decentralised": "agent", "centralised": "follow"}.get(
+                mode, MIXED_ROLES[leg.vehicle_id]
+            )
+            out.append(Leg(leg.vehicle_id, leg.group, leg.centre_enu_m, leg.course_deg, role))
+    return out
 
 
 @dataclass(slots=True)
@@ -123,9 +166,28 @@ class Recording:
     conflict_t: dict[int, list[float]] = field(default_factory=dict)
     avoiding_t: dict[int, list[float]] = field(default_factory=dict)
     sense: dict[int, list[int]] = field(default_factory=dict)
-    intruder_t: list[float] = field(default_factory=list)
-    intruder_pos: list[tuple[float, float, float]] = field(default_factory=list)
+    following_t: dict[int, list[float]] = field(default_factory=dict)
+    """Ticks at which an agent flew the ground station's command (its Intent says so)."""
+    own_t: dict[int, list[float]] = field(default_factory=dict)
+    """Ticks at which an agent flew its own decision."""
+    gcs_conflict_t: dict[int, list[float]] = field(default_factory=dict)
+    """Ticks at which the ground station commanded an aircraft in conflict."""
+    intruders: dict[str, tuple[list[float], list[tuple[float, float, float]]]] = field(
+        default_factory=dict
+    )
+    """Non-cooperative aircraft by name ("intruder", "adsb"): their true positions."""
+    tracks_seen: dict[str, int] = field(default_factory=dict)
+    """Track reports received on the bus, by track source ("sim", "adsb", ...)."""
     rejected: int = 0
+
+    def intruder(self, name: str) -> tuple[list[float], list[tuple[float, float, float]]]:
+        """The (times, positions) lists of one intruder, created on first use."""
+        return self.intruders.setdefault(name, ([], []))
+
+
+ADSB_ICAO = 0xA0B0C7
+SENSOR_ID = INTRUDER_SENSOR_ID
+ADSB_SENSOR_ID = 910
 
 
 class Demo:
@@ -137,34 +199,56 @@ class Demo:
         *,
         duration_s: float,
         preset: str,
-        groups: Sequence[str] = ("head-on", "three-ship", "intruder"),
+        groups: Sequence[str] | None = None,
         leg_m: float = LEG_M,
         agent_args: Sequence[str] = (),
+        mode: str = "decentralised",
+        sensor: str | None = None,
     ) -> None:
         self.out = out
         self.duration_s = duration_s
         self.preset = preset
         self.leg_m = leg_m
+        self.mode = mode
         self.agent_args = list(agent_args)
         self.procs: list[Proc] = []
-        self.legs = layout(groups)
+        self.legs = layout(DEFAULT_GROUPS[mode] if groups is None else groups, mode)
         self.router_port = free_port(kind=socket.SOCK_STREAM)
+        self.hub_port = free_port()
         self.rec = Recording()
         self.t0_ns = 0
         single = [leg for leg in self.legs if leg.group == "intruder"]
         self.intruder = intruder_for(single[0], leg_m) if single else None
+        self.intruder_leg = single[0] if single else None
+        self.sensor_preset = sensor or ("ideal" if mode == "decentralised" else "realistic")
+        """The simulated sensor that sees the intruder (``sim.sensor`` preset)."""
         self.garbage = False
         """Publish bad input on every key kind during the trial (the agents must reject it)."""
         self.kill_at: dict[int, float] = {}
         """Agents to SIGKILL during the trial: vehicle id -> trial time (s)."""
         self.killed_at_ns: dict[int, int] = {}
         self.presence_left_ns: dict[int, int] = {}
+        self.gcs_outage: tuple[float, float] | None = None
+        """Trial times (s) at which the ground station is killed (SIGKILL) and restarted."""
+        self.gcs_events: list[tuple[float, str]] = []
+        self.view_save: Path | None = None
+        self.view_port: int | None = None
+
+    @property
+    def has_gcs(self) -> bool:
+        """Whether the mode runs a ground station."""
+        return self.mode != "decentralised"
+
+    @property
+    def bridged(self) -> list[Leg]:
+        """Aircraft flown by the ground station over its MAVLink link."""
+        return [leg for leg in self.legs if leg.role == "bridged"]
 
     # ------------------------------------------------------------------------------ processes
     def _spawn(self, name: str, args: Sequence[str]) -> Proc:
         log_path = self.out / "logs" / f"{name}.log"
         log_path.parent.mkdir(parents=True, exist_ok=True)
-        fh = log_path.open("wb")
+        fh = log_path.open("ab")
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         popen = subprocess.Popen(list(args), stdout=fh, stderr=subprocess.STDOUT, env=env)
         fh.close()
@@ -186,47 +270,109 @@ class Demo:
             f"{proc.name} did not start within {timeout_s:.0f} s; see {proc.log_path}"
         )
 
+    @property
+    def endpoint(self) -> str:
+        """The router's endpoint."""
+        return f"tcp/127.0.0.1:{self.router_port}"
+
+    def _origin_arg(self) -> str:
+        return f"{ORIGIN.lat_deg},{ORIGIN.lon_deg},{ORIGIN.alt_msl_m}"
+
+    def _vehicle_args(self, leg: Leg, mavlink: str) -> list[str]:
+        lat, lon, _ = ORIGIN.to_geodetic(np.array([[*leg.centre_enu_m, 0.0]]))
+        args = [
+            sys.executable,
+            "-m",
+            "sim.vehicle",
+            "--personality",
+            "copter",
+            "--sysid",
+            str(leg.vehicle_id),
+            "--mavlink",
+            mavlink,
+            "--leg",
+            f"{lat[0]:.8f},{lon[0]:.8f},{leg.course_deg},{self.leg_m}",
+            "--home",
+            f"{lat[0]:.8f},{lon[0]:.8f},{ORIGIN.alt_msl_m}",
+            "--route-alt-m",
+            str(ROUTE_ALT_M),
+            "--speed-mps",
+            str(SPEED_MPS),
+            "--start-in-auto",
+            "--preset",
+            self.preset,
+            "--seed",
+            str(leg.vehicle_id),
+        ]
+        if leg.group == "adsb":
+            # Its autopilot hears an intruder on ADS-B, flying the leg head-on from its far end;
+            # both start when the vehicle boots, so they meet at the leg's centre.
+            intruder = intruder_for(leg, self.leg_m)
+            ilat, ilon, ialt = ORIGIN.to_geodetic(intruder.start_enu_m[None, :])
+            course = (leg.course_deg + 180.0) % 360.0
+            args += [
+                "--traffic",
+                f"{ADSB_ICAO},INTRUDR,{ilat[0]:.8f},{ilon[0]:.8f},{ialt[0]:.2f},"
+                f"{course},{SPEED_MPS}",
+            ]
+        return args
+
+    def start_gcs(self) -> Proc:
+        """The ground station (also after an outage): bus, MAVLink hub, ADS-B bridge, view."""
+        args = [
+            sys.executable,
+            "-m",
+            "swarm_ca",
+            "gcs",
+            "--fleet",
+            FLEET,
+            "--connect",
+            self.endpoint,
+            "--origin",
+            self._origin_arg(),
+        ]
+        if self.bridged:
+            args += [
+                "--mavlink",
+                f"udpin:127.0.0.1:{self.hub_port}",
+                "--mavlink-vehicles",
+                ",".join(f"{leg.vehicle_id}={leg.vehicle_id}" for leg in self.bridged),
+                "--adsb-sensor-id",
+                str(ADSB_SENSOR_ID),
+            ]
+        if self.view_save is not None:
+            args += ["--save-view", str(self.view_save)]
+        if self.view_port is not None:
+            args += ["--view-port", str(self.view_port)]
+        proc = self._spawn("gcs", args)
+        self._wait_for_line(proc, "ground station", 20.0)
+        return proc
+
     def start(self) -> None:
-        """Router, vehicles, agents (in that order)."""
+        """Router, ground station, vehicles, agents (in that order)."""
         exe = sys.executable
-        endpoint = f"tcp/127.0.0.1:{self.router_port}"
-        router = self._spawn("router", [exe, "-m", "swarm_ca", "router", "--listen", endpoint])
+        router = self._spawn("router", [exe, "-m", "swarm_ca", "router", "--listen", self.endpoint])
         self._wait_for_line(router, "listening", 20.0)
+        if self.has_gcs:
+            self.start_gcs()
         ports = {}
+        vehicles = []
         for leg in self.legs:
-            port = free_port()
-            ports[leg.vehicle_id] = port
-            lat, lon, _ = ORIGIN.to_geodetic(np.array([[*leg.centre_enu_m, 0.0]]))
-            self._spawn(
-                f"vehicle-{leg.vehicle_id}",
-                [
-                    exe,
-                    "-m",
-                    "sim.vehicle",
-                    "--personality",
-                    "copter",
-                    "--sysid",
-                    str(leg.vehicle_id),
-                    "--mavlink",
-                    f"udpin:127.0.0.1:{port}",
-                    "--leg",
-                    f"{lat[0]:.8f},{lon[0]:.8f},{leg.course_deg},{self.leg_m}",
-                    "--home",
-                    f"{lat[0]:.8f},{lon[0]:.8f},{ORIGIN.alt_msl_m}",
-                    "--route-alt-m",
-                    str(ROUTE_ALT_M),
-                    "--speed-mps",
-                    str(SPEED_MPS),
-                    "--start-in-auto",
-                    "--preset",
-                    self.preset,
-                    "--seed",
-                    str(leg.vehicle_id),
-                ],
+            if leg.role == "bridged":
+                # One ground-station radio for every bridged aircraft (several system ids).
+                mavlink = f"udpout:127.0.0.1:{self.hub_port}"
+            else:
+                ports[leg.vehicle_id] = port = free_port()
+                mavlink = f"udpin:127.0.0.1:{port}"
+            vehicles.append(
+                self._spawn(f"vehicle-{leg.vehicle_id}", self._vehicle_args(leg, mavlink))
             )
-        for proc in list(self.procs[1:]):
+        for proc in vehicles:
             self._wait_for_line(proc, "sim.vehicle:", 20.0)
         for leg in self.legs:
+            if leg.role == "bridged":
+                continue
+            extra = ["--no-follow-gcs"] if self.has_gcs and leg.role == "agent" else []
             self._spawn(
                 f"agent-{leg.vehicle_id}",
                 [
@@ -241,11 +387,12 @@ class Demo:
                     "--mavlink",
                     f"udpout:127.0.0.1:{ports[leg.vehicle_id]}",
                     "--connect",
-                    endpoint,
+                    self.endpoint,
                     "--origin",
-                    f"{ORIGIN.lat_deg},{ORIGIN.lon_deg},{ORIGIN.alt_msl_m}",
+                    self._origin_arg(),
                     "--log",
                     str(self.out / "logs" / f"agent-{leg.vehicle_id}.tlog"),
+                    *extra,
                     *self.agent_args,
                 ],
             )
@@ -267,38 +414,39 @@ class Demo:
 
     # ------------------------------------------------------------------------------- watching
     async def watch(self) -> None:
-        """Follow the bus until the trial is over; publish the intruder's tracks meanwhile."""
+        """Follow the bus until the trial is over; fly the intruder and its sensor meanwhile."""
         bus = await ZenohBus.open(
-            fleet=FLEET,
-            config=BusConfig(mode="client", connect=(f"tcp/127.0.0.1:{self.router_port}",)),
+            fleet=FLEET, config=BusConfig(mode="client", connect=(self.endpoint,))
         )
         capture = Capture()
-        bus.subscribe(capture, category=Category.STATE)
-        bus.subscribe(capture, category=Category.INTENT)
-        encoder = Encoder(sender_id=INTRUDER_SENSOR_ID)
+        for category in (Category.STATE, Category.INTENT, Category.CMD, Category.TRACK):
+            bus.subscribe(capture, category=category)
+        encoder = Encoder(sender_id=SENSOR_ID)
         n = len(self.legs)
         try:
-            # The trial's clock starts when every agent is on the bus.
+            # The trial's clock starts when every aircraft is on the bus.
             deadline = time.monotonic() + 60.0
             seen: set[int] = set()
             while len(seen) < n:
                 if time.monotonic() > deadline:
-                    raise RuntimeError(f"only agents {sorted(seen)} came up; see {self.out}/logs")
+                    raise RuntimeError(f"only aircraft {sorted(seen)} came up; see {self.out}/logs")
                 for s in capture.drain():
                     key = parse_key(s.key, fleet=FLEET)
                     if key is not None and key.category is Category.STATE:
                         seen.add(key.entity_id)
                 await asyncio.sleep(0.1)
-            print(f"all {n} agents up; flying for {self.duration_s:.0f} s", flush=True)
+            print(f"all {n} aircraft up; flying for {self.duration_s:.0f} s", flush=True)
             self.t0_ns = time.time_ns()
+            sensor = self._sensor(encoder)
             last_print = 0.0
             watch = asyncio.ensure_future(self._watch_presence(bus))
             while (t := (time.time_ns() - self.t0_ns) * 1e-9) < self.duration_s:
                 if self.intruder is not None:
-                    self._publish_intruder(bus, encoder, t)
+                    self._publish_intruder(bus, encoder, sensor, t)
                 if self.garbage:
                     _publish_garbage(bus, time.time_ns())
                 self._kill_due(t)
+                self._gcs_outage_due(t)
                 self._record(capture.drain())
                 if t - last_print >= 5.0:
                     last_print = t
@@ -308,6 +456,18 @@ class Demo:
         finally:
             await bus.close()
 
+    def _sensor(self, encoder: Encoder) -> SimulatedSensor | None:
+        """The simulated sensor on the intruder's target aircraft (not in decentralised mode)."""
+        if self.intruder is None or self.mode == "decentralised":
+            return None
+        return SimulatedSensor(
+            sensor_preset(self.sensor_preset),
+            encoder=encoder,
+            origin=ORIGIN,
+            rng=np.random.default_rng(2009),
+            start_ns=self.t0_ns,
+        )
+
     def _kill_due(self, t_s: float) -> None:
         for vid, at_s in list(self.kill_at.items()):
             if t_s >= at_s and vid not in self.killed_at_ns:
@@ -316,17 +476,72 @@ class Demo:
                 self.killed_at_ns[vid] = time.time_ns()
                 print(f"t = {t_s:5.1f} s: agent {vid} killed (SIGKILL)", flush=True)
 
+    def _gcs_outage_due(self, t_s: float) -> None:
+        if self.gcs_outage is None or not self.has_gcs:
+            return
+        down, up = self.gcs_outage
+        events = {e for _, e in self.gcs_events}
+        if t_s >= down and "killed" not in events:
+            proc = next(p for p in self.procs if p.name == "gcs" and p.popen.poll() is None)
+            os.kill(proc.popen.pid, signal.SIGKILL)
+            proc.popen.wait(5.0)
+            self.gcs_events.append((t_s, "killed"))
+            print(f"t = {t_s:5.1f} s: ground station killed (SIGKILL)", flush=True)
+        elif t_s >= up and "killed" in events and "restarted" not in events:
+            self.start_gcs()
+            self.gcs_events.append(((time.time_ns() - self.t0_ns) * 1e-9, "restarted"))
+            print(f"t = {t_s:5.1f} s: ground station restarted", flush=True)
+
     async def _watch_presence(self, bus: ZenohBus) -> None:
         async for event in bus.watch_presence():
             if not event.alive and event.member.role == "agent":
                 self.presence_left_ns.setdefault(event.member.entity_id, time.time_ns())
 
-    def _publish_intruder(self, bus: ZenohBus, encoder: Encoder, t_s: float) -> None:
+    def _publish_intruder(
+        self, bus: ZenohBus, encoder: Encoder, sensor: SimulatedSensor | None, t_s: float
+    ) -> None:
         assert self.intruder is not None
-        p = self.intruder.position(t_s)
-        lat, lon, alt = ORIGIN.to_geodetic(p[None, :])
-        v = self.intruder.vel_enu_mps
         now = time.time_ns()
+        p = self.intruder.position(t_s)
+        v = self.intruder.vel_enu_mps
+        times, positions = self.rec.intruder("intruder")
+        times.append(t_s)
+        positions.append((float(p[0]), float(p[1]), float(p[2])))
+        if sensor is None:
+            self._publish_perfect_track(bus, encoder, p, v, now)
+            return
+        # The sensor rides on the aircraft the intruder meets (its latest state on the bus).
+        assert self.intruder_leg is not None
+        platform = self._latest_enu(self.intruder_leg.vehicle_id)
+        if platform is not None:
+            while sensor.next_scan_ns <= now:
+                scan_ns = sensor.next_scan_ns
+                t_scan = (scan_ns - self.t0_ns) * 1e-9
+                mount_pos, mount_vel = platform
+                sensor.scan(
+                    scan_ns,
+                    target_ids=[1],
+                    pos_enu_m=self.intruder.position(t_scan)[None, :],
+                    vel_enu_mps=v[None, :],
+                    mount=Mount.on_platform(mount_pos, mount_vel),
+                )
+        for release in sensor.poll(now):
+            bus.publish(release.payload, category=Category.TRACK, entity_id=sensor.sensor_id)
+
+    def _latest_enu(self, vid: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """The latest recorded position and velocity (finite difference) of one aircraft."""
+        t, p = self.rec.t_s.get(vid, []), self.rec.pos.get(vid, [])
+        if len(t) < 2 or t[-1] <= t[-2]:
+            return None
+        v = (np.array(p[-1]) - np.array(p[-2])) / (t[-1] - t[-2])
+        if not np.any(v):
+            return None
+        return np.array(p[-1]), v
+
+    def _publish_perfect_track(
+        self, bus: ZenohBus, encoder: Encoder, p: np.ndarray, v: np.ndarray, now: int
+    ) -> None:
+        lat, lon, alt = ORIGIN.to_geodetic(p[None, :])
         track = Track(
             track_id=INTRUDER_TRACK_ID,
             lat_deg=float(lat[0]),
@@ -340,18 +555,16 @@ class Demo:
             t_valid_ns=now,
             source="sim",
         )
-        report = TrackReport(sensor_id=INTRUDER_SENSOR_ID, stamp_ns=now, tracks=(track,))
-        bus.publish(encoder.encode(report), category=Category.TRACK, entity_id=INTRUDER_SENSOR_ID)
-        self.rec.intruder_t.append(t_s)
-        self.rec.intruder_pos.append((float(p[0]), float(p[1]), float(p[2])))
+        report = TrackReport(sensor_id=SENSOR_ID, stamp_ns=now, tracks=(track,))
+        bus.publish(encoder.encode(report), category=Category.TRACK, entity_id=SENSOR_ID)
 
-    def _record(self, samples: Sequence[object]) -> None:
+    def _record(self, samples: Sequence[Sample]) -> None:
         for s in samples:
-            key = parse_key(s.key, fleet=FLEET)  # type: ignore[attr-defined]
+            key = parse_key(s.key, fleet=FLEET)
             if key is None:
                 continue
             try:
-                msg = decode(s.payload, category=key.category, key_id=key.entity_id)  # type: ignore[attr-defined]
+                msg = decode(s.payload, category=key.category, key_id=key.entity_id)
             except Rejected:
                 self.rec.rejected += 1
                 continue
@@ -366,9 +579,29 @@ class Demo:
                 )
                 if msg.in_avoidance:
                     self.rec.avoiding_t.setdefault(msg.vehicle_id, []).append(t)
-            elif isinstance(msg, Intent) and msg.in_conflict:
-                self.rec.conflict_t.setdefault(msg.vehicle_id, []).append(t)
-                self.rec.sense.setdefault(msg.vehicle_id, []).append(msg.sense)
+            elif isinstance(msg, Intent):
+                flown = self.rec.following_t if msg.following_gcs else self.rec.own_t
+                if msg.in_conflict:
+                    self.rec.conflict_t.setdefault(msg.vehicle_id, []).append(t)
+                    self.rec.sense.setdefault(msg.vehicle_id, []).append(msg.sense)
+                    flown.setdefault(msg.vehicle_id, []).append(t)
+            elif isinstance(msg, Command):
+                if msg.in_conflict:
+                    self.rec.gcs_conflict_t.setdefault(msg.vehicle_id, []).append(t)
+            elif isinstance(msg, TrackReport):
+                for track in msg.tracks:
+                    self.rec.tracks_seen[track.source] = (
+                        self.rec.tracks_seen.get(track.source, 0) + 1
+                    )
+                    if track.source == "adsb":
+                        pe = ORIGIN.to_enu(
+                            np.array([track.lat_deg]),
+                            np.array([track.lon_deg]),
+                            np.array([track.alt_msl_m]),
+                        )[0]
+                        times, positions = self.rec.intruder("adsb")
+                        times.append((track.t_valid_ns - self.t0_ns) * 1e-9)
+                        positions.append((float(pe[0]), float(pe[1]), float(pe[2])))
 
     def _progress(self, t_s: float) -> str:
         avoiding = sorted(v for v, ts in self.rec.conflict_t.items() if ts and t_s - ts[-1] < 1.0)
@@ -438,8 +671,10 @@ def _closest_so_far(rec: Recording) -> str:
 
 
 def _track(rec: Recording, vid: int | str) -> tuple[np.ndarray, np.ndarray]:
-    if vid == "intruder":
-        return np.array(rec.intruder_t), np.array(rec.intruder_pos)
+    if isinstance(vid, str) and not vid.isdigit():
+        times, positions = rec.intruders.get(vid, ([], []))
+        order = np.argsort(np.array(times))
+        return np.array(times)[order], np.array(positions).reshape(-1, 3)[order]
     t = np.array(rec.t_s.get(int(vid), []))
     p = np.array(rec.pos.get(int(vid), []))
     order = np.argsort(t)
@@ -448,9 +683,7 @@ def _track(rec: Recording, vid: int | str) -> tuple[np.ndarray, np.ndarray]:
 
 def _pair_metrics(rec: Recording) -> dict[tuple[str, str], tuple[float, float, float, float]]:
     """(min lateral, min slant, CPA time, dz at CPA) of every pair that came within 400 m."""
-    names: list[int | str] = sorted(rec.pos)
-    if rec.intruder_t:
-        names.append("intruder")
+    names: list[int | str] = [*sorted(rec.pos), *sorted(rec.intruders)]
     out: dict[tuple[str, str], tuple[float, float, float, float]] = {}
     for i, a in enumerate(names):
         ta, pa = _track(rec, a)
@@ -493,17 +726,20 @@ def _deviation_m(rec: Recording, leg: Leg) -> float:
 
 
 def report(demo: Demo) -> str:
-    """The per-pair table (Markdown), also written to ``out/table.md``."""
+    """The per-pair table and who flew each aircraft (Markdown), also written to ``table.md``."""
     rec = demo.rec
     legs = {leg.vehicle_id: leg for leg in demo.legs}
     lines = [
+        f"Mode: {demo.mode}; plant preset: {demo.preset}"
+        + ("" if demo.intruder is None else f"; intruder sensor: {demo.sensor_preset}"),
+        "",
         "| pair | group | min lateral [m] | min slant [m] | CPA [s] | dz at CPA [m] | "
         "time in avoidance [s] (each) | max deviation from route [m] (each) | separation kept |",
         "|---|---|---:|---:|---:|---:|---|---|---|",
     ]
     all_kept = True
     for (a, b), (rh, r, t_cpa, dz) in sorted(_pair_metrics(rec).items()):
-        group = legs[int(a)].group if a.isdigit() else "intruder"
+        group = legs[int(a)].group if a.isdigit() else a
         avoid = []
         dev = []
         for v in (a, b):
@@ -526,7 +762,44 @@ def report(demo: Demo) -> str:
         f"(R = 30 m lateral or VO = 10 m vertical at every sample). "
         f"Bus messages the demo could not decode: {rec.rejected}."
     )
+    lines += ["", *flown_by(demo)]
     return "\n".join(lines) + "\n"
+
+
+def flown_by(demo: Demo) -> list[str]:
+    """Who flew each aircraft's avoidance: its own agent, the ground station, or both in turn."""
+    rec = demo.rec
+    out = [
+        "| aircraft | set-up | in conflict [s] | flown by own agent [s] | "
+        "flown by ground station [s] | handovers |",
+        "|---|---|---:|---:|---:|---:|",
+    ]
+    for leg in demo.legs:
+        vid = leg.vehicle_id
+        if leg.role == "bridged":
+            conflict = _duration_s(rec.gcs_conflict_t.get(vid, []))
+            own, gcs, handovers = 0.0, conflict, 0
+        else:
+            conflict = _duration_s(rec.conflict_t.get(vid, []))
+            own = _duration_s(rec.own_t.get(vid, []))
+            gcs = _duration_s(rec.following_t.get(vid, []))
+            handovers = _handovers(rec.own_t.get(vid, []), rec.following_t.get(vid, []))
+        out.append(
+            f"| {vid} | {ROLE_NAMES[leg.role]} | {conflict:.1f} | {own:.1f} | {gcs:.1f} | "
+            f"{handovers} |"
+        )
+    for t_s, what in demo.gcs_events:
+        out.append(f"\nGround station {what} at t = {t_s:.1f} s.")
+    if rec.tracks_seen:
+        seen = ", ".join(f"{n} from {src}" for src, n in sorted(rec.tracks_seen.items()))
+        out.append(f"\nNon-cooperative tracks on the bus: {seen}.")
+    return out
+
+
+def _handovers(own_t: list[float], gcs_t: list[float]) -> int:
+    """How often the source of an aircraft's avoidance changed while in conflict."""
+    marks = sorted([(t, 0) for t in own_t] + [(t, 1) for t in gcs_t])
+    return sum(1 for (_, a), (_, b) in itertools.pairwise(marks) if a != b)
 
 
 def _kept_always(rec: Recording, a: str, b: str) -> bool:
@@ -557,8 +830,8 @@ def plots(demo: Demo) -> list[Path]:
             _, p = _track(rec, leg.vehicle_id)
             if p.shape[0]:
                 ax.plot(p[:, 0], p[:, 1], label=f"UAS {leg.vehicle_id}")
-        if group == "intruder" and rec.intruder_pos:
-            p = np.array(rec.intruder_pos)
+        if group in rec.intruders:
+            _, p = _track(rec, group)
             ax.plot(p[:, 0], p[:, 1], "k--", label="non-cooperative")
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_title(group)
@@ -603,9 +876,7 @@ def recording(demo: Demo) -> Path:
     path = demo.out / "demo.rrd"
     stream = rr.RecordingStream("swarm_ca_demo")
     stream.save(path)
-    names: list[int | str] = sorted(rec.pos)
-    if rec.intruder_t:
-        names.append("intruder")
+    names: list[int | str] = [*sorted(rec.pos), *sorted(rec.intruders)]
     for name in names:
         t, p = _track(rec, name)
         if t.shape[0] == 0:
@@ -632,6 +903,12 @@ def recording(demo: Demo) -> Path:
 def main(argv: Sequence[str]) -> int:
     """Run the demo; exit status 0 when separation was kept in every pair."""
     ap = argparse.ArgumentParser(prog="swarm-ca demo", description=__doc__.split("\n\n")[0])
+    ap.add_argument(
+        "--mode",
+        choices=MODES,
+        default="decentralised",
+        help="who decides: every aircraft alone (default), the ground station, or a mix",
+    )
     ap.add_argument("--duration-s", type=float, default=60.0, help="trial length (default 60)")
     ap.add_argument(
         "--preset",
@@ -639,13 +916,40 @@ def main(argv: Sequence[str]) -> int:
         default="ideal",
         help="simulated vehicles' plant (default ideal)",
     )
+    ap.add_argument(
+        "--sensor",
+        choices=("ideal", "realistic"),
+        help="the simulated sensor that sees the intruder (default: a perfect track when "
+        "decentralised, the realistic radar otherwise)",
+    )
+    ap.add_argument(
+        "--gcs-outage",
+        metavar="DOWN,UP",
+        help="kill the ground station (SIGKILL) at DOWN s and restart it at UP s",
+    )
+    ap.add_argument("--view-port", type=int, help="serve the ground station's rerun web viewer")
     ap.add_argument("--out", type=Path, default=Path("out/demo"))
     a = ap.parse_args(list(argv))
     a.out.mkdir(parents=True, exist_ok=True)
-    demo = Demo(a.out, duration_s=a.duration_s, preset=a.preset)
+    demo = Demo(a.out, duration_s=a.duration_s, preset=a.preset, mode=a.mode, sensor=a.sensor)
+    if a.gcs_outage is not None:
+        try:
+            down, up = (float(v) for v in a.gcs_outage.split(","))
+        except ValueError:
+            ap.error(f"--gcs-outage: expected DOWN,UP in seconds, got {a.gcs_outage!r}")
+        if not 0.0 <= down < up:
+            ap.error("--gcs-outage: expected 0 <= DOWN < UP")
+        if not demo.has_gcs:
+            ap.error("--gcs-outage needs --mode centralised or mixed")
+        demo.gcs_outage = (down, up)
+    if demo.has_gcs:
+        demo.view_save = a.out / "gcs_view.rrd"
+        demo.view_port = a.view_port
+    agents = sum(leg.role != "bridged" for leg in demo.legs)
     print(
-        f"starting a router, {len(demo.legs)} simulated copters and {len(demo.legs)} agents "
-        f"on loopback (logs in {a.out}/logs)",
+        f"{demo.mode}: starting a router, {len(demo.legs)} simulated copters, {agents} agents"
+        + (" and the ground station" if demo.has_gcs else "")
+        + f" on loopback (logs in {a.out}/logs)",
         flush=True,
     )
     try:
@@ -668,8 +972,9 @@ def main(argv: Sequence[str]) -> int:
     rrd = recording(demo)
     print()
     print(table)
+    extra = f", the ground station's view {demo.view_save.name}" if demo.view_save else ""
     print(
-        f"Wrote {a.out}/table.md, {', '.join(p.name for p in paths)}, {rrd.name}; "
+        f"Wrote {a.out}/table.md, {', '.join(p.name for p in paths)}, {rrd.name}{extra}; "
         f"tick logs in {a.out}/logs (swarm-ca replay LOG)."
     )
     return 0 if "Separation kept in every pair: yes" in table else 1

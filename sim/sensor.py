@@ -105,6 +105,9 @@ class SensorParams:
         Maximum scan rate, Hz, ``> 0``.
     false_tracks_per_scan : float
         Mean of the Poisson number of false tracks per scan, ``>= 0``.
+    coast_s : float
+        How long the tracker keeps reporting a target it missed, with its last measurement
+        (rule 7), s, ``>= 0``.
     """
 
     range_m: float
@@ -118,6 +121,7 @@ class SensorParams:
     latency_s: float
     scan_rate_hz: float
     false_tracks_per_scan: float = 0.0
+    coast_s: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -137,6 +141,7 @@ class SensorParams:
         _check_range("latency_s", self.latency_s, low=0.0, high=math.inf)
         _check_range("scan_rate_hz", self.scan_rate_hz, low=0.0, high=math.inf, low_open=True)
         _check_range("false_tracks_per_scan", self.false_tracks_per_scan, low=0.0, high=math.inf)
+        _check_range("coast_s", self.coast_s, low=0.0, high=math.inf)
 
     @property
     def scan_period_ns(self) -> int:
@@ -186,6 +191,7 @@ REALISTIC: Final = SensorParams(
     latency_s=0.3,
     scan_rate_hz=4.0,
     false_tracks_per_scan=0.05,
+    coast_s=2.0,
 )
 """A small electronically scanned detect-and-avoid radar, of the panel class flown on small UAS,
 against a small-UAS-sized target. Representative values of that class, not one datasheet:
@@ -197,7 +203,9 @@ against a small-UAS-sized target. Representative values of that class, not one d
 - velocity 1 m/s per axis: what a track filter gives after a few scans at this rate;
 - detection probability 0.9 per scan, 4 Hz track-while-scan updates;
 - 0.3 s from measurement to publication (tracker, sensor bridge, network);
-- 0.05 false tracks per scan (one every 5 s), uniform in the field of view.
+- 0.05 false tracks per scan (one every 5 s), uniform in the field of view;
+- the tracker coasts a missed target for 2 s (a missed detection at Pd 0.9 or a target briefly
+  outside the panel while the own-ship turns away does not drop the track).
 
 An EO/IR camera has better angles and much worse range (an elongated error the per-axis model of
 rule 3 does not represent); use a large ``pos_sigma_h_m`` to model one conservatively.
@@ -332,6 +340,8 @@ class Observation:
     target_ids: IntArray
     pos_enu_m: FloatArray
     vel_enu_mps: FloatArray
+    coasted: tuple[Track, ...] = ()
+    """Tracks of missed targets the tracker still reports (rule 7), after ``tracks``."""
 
     @property
     def false_tracks(self) -> int:
@@ -579,6 +589,7 @@ class SimulatedSensor:
         self._track_ids: dict[int, int] = {}
         self._next_clutter_id = CLUTTER_FIRST_TRACK_ID
         self._pending: deque[tuple[int, Observation]] = deque()
+        self._last: dict[int, tuple[int, Track]] = {}
 
     @property
     def sensor_id(self) -> int:
@@ -654,7 +665,17 @@ class SimulatedSensor:
             track_ids=_track_ids(det_ids, self._track_ids, self._next_clutter_id),
             hints=[i if i in self.cooperative_ids else None for i in det_ids.tolist()],
         )
-        obs = Observation(t_ns, tracks, det_ids, det_pos, det_vel)
+        detected = det_ids.tolist()
+        for i, track in zip(detected, tracks, strict=True):
+            if i > 0:
+                self._last[i] = (t_ns, track)
+        coast_ns = round(self.params.coast_s * 1e9)
+        coasted = tuple(
+            track
+            for i, (seen_ns, track) in sorted(self._last.items())
+            if i not in detected and t_ns - seen_ns <= coast_ns
+        )
+        obs = Observation(t_ns, tracks, det_ids, det_pos, det_vel, coasted)
         self._next_clutter_id = _clutter_id(self._next_clutter_id + obs.false_tracks)
         self._next_scan_ns = t_ns + self.params.scan_period_ns
         self._pending.append((t_ns + self.params.latency_ns, obs))
@@ -666,7 +687,11 @@ class SimulatedSensor:
         while self._pending and self._pending[0][0] <= now_ns:
             _, obs = self._pending.popleft()
             report = self._encoder.stamp(
-                TrackReport(sensor_id=self.sensor_id, stamp_ns=obs.t_valid_ns, tracks=obs.tracks)
+                TrackReport(
+                    sensor_id=self.sensor_id,
+                    stamp_ns=obs.t_valid_ns,
+                    tracks=obs.tracks + obs.coasted,
+                )
             )
             out.append(Release(report, msgspec.msgpack.encode(report)))
         return out

@@ -48,6 +48,11 @@ def _parser() -> argparse.ArgumentParser:
         "--mavlink-vehicles",
         help="SYSID=VEHICLE_ID pairs served on --mavlink, e.g. 7=7,8=8 (default: every system)",
     )
+    p.add_argument(
+        "--adsb-sensor-id",
+        type=int,
+        help="publish the ADS-B traffic the --mavlink autopilots hear as this sensor's tracks",
+    )
     p.add_argument("--view-port", type=int, help="serve the rerun web viewer on 127.0.0.1:PORT")
     p.add_argument("--save-view", type=Path, help="save the operator's view to a .rrd file")
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
@@ -94,8 +99,10 @@ def build_config(a: argparse.Namespace) -> GcsConfig:
     if a.zenoh_mode is not None:
         zen["mode"] = a.zenoh_mode
     data["zenoh"] = zen
-    if a.mavlink is not None or a.mavlink_vehicles is not None:
+    if a.mavlink is not None or a.mavlink_vehicles is not None or a.adsb_sensor_id is not None:
         mav = dict(data.get("mavlink", {}))
+        if a.adsb_sensor_id is not None:
+            mav["adsb_sensor_id"] = a.adsb_sensor_id
         if a.mavlink is not None:
             mav["url"] = a.mavlink
         if a.mavlink_vehicles is not None:

@@ -18,6 +18,7 @@ Example (``deploy/gcs.example.toml``)::
     [mavlink]                       # the ground-station radio serving aircraft without an agent
     url = "udpin:0.0.0.0:14550"
     vehicles = { 7 = 7, 8 = 8 }     # MAVLink system id = fleet vehicle id
+    adsb_sensor_id = 910            # their autopilots' ADS-B In as this sensor's tracks
 
     [view]
     web_port = 9090                 # rerun web viewer on 127.0.0.1; omit for none
@@ -58,10 +59,17 @@ class HubConfig:
     url: str
     vehicles: Mapping[int, int] = field(default_factory=dict)
     """MAVLink system id -> fleet vehicle id; empty: every system heard, id = system id."""
+    adsb_sensor_id: int | None = None
+    """Publish the ADS-B traffic the bridged autopilots hear (ADSB_VEHICLE) as this sensor's
+    ``TrackReport``; ``None``: do not."""
 
     def __post_init__(self) -> None:
         if not self.url:
             raise ConfigError("mavlink.url: a connection string is needed (udpin:0.0.0.0:14550)")
+        if self.adsb_sensor_id is not None and not 1 <= self.adsb_sensor_id <= MAX_ENTITY_ID:
+            raise ConfigError(
+                f"mavlink.adsb_sensor_id must be in 1..{MAX_ENTITY_ID}, got {self.adsb_sensor_id}"
+            )
         for sysid, vid in self.vehicles.items():
             if not 1 <= sysid <= 255:
                 raise ConfigError(f"mavlink.vehicles: system id {sysid} is not in 1..255")
@@ -232,14 +240,19 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "config") -> G
                 raise ConfigError(f"zenoh: {exc}") from exc
         if "mavlink" in data:
             mav = dict(data["mavlink"])
-            bad = sorted(set(mav) - {"url", "vehicles"})
+            bad = sorted(set(mav) - {"url", "vehicles", "adsb_sensor_id"})
             if bad:
                 raise ConfigError(f"mavlink: unknown field(s) {', '.join(bad)}")
             vehicles = {
                 _int_key(k, "mavlink.vehicles"): _int_key(v, "mavlink.vehicles")
                 for k, v in dict(mav.get("vehicles", {})).items()
             }
-            kw["hub"] = HubConfig(url=str(mav.get("url", "")), vehicles=vehicles)
+            adsb = mav.get("adsb_sensor_id")
+            if adsb is not None and (isinstance(adsb, bool) or not isinstance(adsb, int)):
+                raise ConfigError("mavlink.adsb_sensor_id must be an integer sensor id")
+            kw["hub"] = HubConfig(
+                url=str(mav.get("url", "")), vehicles=vehicles, adsb_sensor_id=adsb
+            )
         if "view" in data:
             view = dict(data["view"])
             bad = sorted(set(view) - {"web_port", "save", "rate_hz"})

@@ -27,6 +27,9 @@ from swarm_ca.io.capture import Capture, Outgoing
 from swarm_ca.io.inbox import RejectionReporter
 from swarm_ca.io.keys import Category
 from swarm_ca.io.messages import new_session_nonce
+from swarm_ca.io.tracks.adsb import AdsbConfig, AdsbReceiver, adsb_from_report
+from swarm_ca.io.tracks.bridge import TrackPublisher
+from swarm_ca.io.tracks.scan import RejectionLog
 
 if TYPE_CHECKING:
     from swarm_ca.io.autopilot.pymavlink_link import MavlinkHub
@@ -78,6 +81,7 @@ class GcsShell:
     commanders: dict[int, LinkCommander] = field(default_factory=dict)
     reporter: RejectionReporter = field(init=False)
     last: GcsTickOutput | None = None
+    adsb: HubAdsb | None = None
 
     def __post_init__(self) -> None:
         self.core = GcsCore(self.config, session=new_session_nonce())
@@ -85,6 +89,10 @@ class GcsShell:
         for category in (Category.STATE, Category.TRACK, Category.INTENT):
             self.bus.subscribe(self.capture, category=category)
         self.bus.declare_presence(role="gcs", entity_id=self.config.gcs_id)
+        hub = self.config.hub
+        if hub is not None and hub.adsb_sensor_id is not None:
+            self.adsb = HubAdsb(TrackPublisher(self.bus, sensor_id=hub.adsb_sensor_id))
+            self.adsb.publisher.declare()
 
     def _bridged(self) -> list[BridgedReport]:
         if self.hub is None:
@@ -127,6 +135,8 @@ class GcsShell:
                 if commander is None:
                     commander = self.commanders[vid] = LinkCommander(link, vid)
                 commander.command(vc, link.telemetry())
+        if self.adsb is not None and self.hub is not None:
+            self.adsb.step(self.hub, now_ns=inp.now_ns)
         for event in out.events:
             _LOG.info("%s", event)
         if self.counters.ticks % max(round(self.config.rate_hz), 1) == 0:
@@ -150,6 +160,44 @@ class GcsShell:
         await self.bus.close()
 
 
+@dataclass(slots=True)
+class HubAdsb:
+    """The ADS-B traffic the bridged autopilots hear, published as one sensor's tracks.
+
+    Every ``ADSB_VEHICLE`` an autopilot on the hub forwards is converted once
+    (:mod:`swarm_ca.io.tracks.adsb`: validation, datum, uncertainty) into one receiver's scan
+    table; a scan of every fresh track is published every ``period_s``. Rejected reports are
+    counted per reason and logged rate-limited.
+    """
+
+    publisher: TrackPublisher
+    period_s: float = 0.5
+    receiver: AdsbReceiver = field(default_factory=lambda: AdsbReceiver(AdsbConfig()))
+    log: RejectionLog = field(
+        default_factory=lambda: RejectionLog(
+            interval_ns=10_000_000_000, prefix="ground station ADS-B", logger=_LOG
+        )
+    )
+    _seen: dict[tuple[int, int], float] = field(default_factory=dict)
+    _next_ns: int = 0
+
+    def step(self, hub: MavlinkHub, *, now_ns: int) -> None:
+        """Take new reports from every bridged vehicle; publish a scan when one is due."""
+        mono_now = time.monotonic()
+        for vid in hub.vehicle_ids():
+            for icao, report in hub.vehicle(vid).adsb_traffic().items():
+                key = (vid, icao)
+                if self._seen.get(key) == report.received_monotonic_s:
+                    continue
+                self._seen[key] = report.received_monotonic_s
+                recv_ns = now_ns - round((mono_now - report.received_monotonic_s) * 1e9)
+                self.receiver.put(adsb_from_report(report), recv_ns=recv_ns)
+        if now_ns >= self._next_ns:
+            self._next_ns = now_ns + round(self.period_s * 1e9)
+            self.publisher.publish(self.receiver.scan(now_ns=now_ns), now_ns=now_ns)
+            self.log.report(self.receiver.rejections, now_ns=now_ns)
+
+
 async def run_gcs(
     config: GcsConfig,
     *,
@@ -164,7 +212,17 @@ async def run_gcs(
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(sig, stop.set)
-    bus = await ZenohBus.open(fleet=config.fleet, config=config.bus)
+    view = None
+    if config.view.enabled:
+        from swarm_ca.gcs.operator import GcsView
+
+        view = GcsView(config.view, rate_hz=config.rate_hz, params=config.avoidance)
+    try:
+        bus = await ZenohBus.open(fleet=config.fleet, config=config.bus)
+    except BaseException:
+        if view is not None:
+            view.close()
+        raise
     hub = None
     if config.hub is not None:
         from swarm_ca.io.autopilot import open_hub
@@ -177,8 +235,19 @@ async def run_gcs(
             )
         except BaseException:
             await bus.close()
+            if view is not None:
+                view.close()
             raise
     shell = GcsShell(config, bus, hub, on_tick=on_tick)
+    if view is not None:
+        gcs_view = view
+
+        def show(out: GcsTickOutput) -> None:
+            gcs_view.update(out, presence=bus.presence, stats=shell.core.inbox.stats)
+            if on_tick is not None:
+                on_tick(out)
+
+        shell.on_tick = show
     if on_ready is not None:
         on_ready(shell)
     _LOG.info(
@@ -206,6 +275,8 @@ async def run_gcs(
                 await asyncio.wait_for(stop.wait(), timeout=max(next_s - now, 0.0))
     finally:
         await shell.close()
+        if view is not None:
+            view.close()
     return 0
 
 

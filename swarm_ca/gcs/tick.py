@@ -100,6 +100,8 @@ class GcsTickOutput:
     table: TrackTable
     decision: FleetDecision | None
     bus: BusSnapshot
+    memory_in: FleetMemory | None = None
+    """The memory the step started from (what the view's cone bounds are computed with)."""
 
 
 @dataclass(slots=True)
@@ -171,7 +173,8 @@ class GcsCore:
         ids = snapshot.aircraft.ids
         if ids.shape[0] == 0:
             return GcsTickOutput(now, {}, publish, events, snapshot, table, None, bus)
-        self.memory, decision = fleet_step(self._memory_for(ids, bus), snapshot, p)
+        memory_in = self._memory_for(ids, bus)
+        self.memory, decision = fleet_step(memory_in, snapshot, p)
 
         commands: dict[int, VehicleCommand] = {}
         conflict_now: set[int] = set()
@@ -252,7 +255,9 @@ class GcsCore:
                 del self.encounters[vid]
         if decision.degenerate:
             events.append(f"{decision.degenerate} non-finite command(s) replaced by zero")
-        return GcsTickOutput(now, commands, publish, events, snapshot, table, decision, bus)
+        return GcsTickOutput(
+            now, commands, publish, events, snapshot, table, decision, bus, memory_in
+        )
 
     # --------------------------------------------------------------------------------- helpers
     def _bridged_state(self, b: BridgedReport) -> VehicleState:

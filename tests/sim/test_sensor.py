@@ -473,3 +473,37 @@ def test_false_tracks_are_poisson_inside_the_field_of_view_with_fresh_ids() -> N
     # for about 5000 points its standard error is 0.47 %, so 2.5 % is over 5 of them.
     r = np.linalg.norm(np.concatenate(clutter) - np.array(mount.pos_enu_m), axis=1)
     assert np.median(r) == pytest.approx(params.range_m / 2 ** (1 / 3), rel=0.025)
+
+
+def test_a_missed_target_is_coasted_with_its_last_measurement_for_coast_s() -> None:
+    """Rule 7: the tracker keeps a missed target for ``coast_s``, stamped at its last fix."""
+    params = replace(IDEAL, coast_s=0.25, scan_rate_hz=10.0)
+    s = sensor(params)
+    ids = np.array([1])
+    vel = np.array([[10.0, 0.0, 0.0]])
+    s.scan(T0_NS, target_ids=ids, pos_enu_m=np.array([[100.0, 0.0, 50.0]]), vel_enu_mps=vel)
+    first = s.poll(T0_NS)[0].report.tracks[0]
+    # The target goes behind the sensor's range: missed from now on.
+    far = np.array([[20_000.0, 0.0, 50.0]])
+    reported = []
+    for _ in range(5):
+        t = s.next_scan_ns
+        obs = s.scan(t, target_ids=ids, pos_enu_m=far, vel_enu_mps=vel)
+        assert obs.tracks == ()
+        reported.append(s.poll(t)[0].report.tracks)
+    # Coasted at 0.1 s and 0.2 s after the last fix (<= 0.25 s), then dropped.
+    assert [len(r) for r in reported] == [1, 1, 0, 0, 0]
+    assert reported[0][0] == first
+    assert reported[1][0].t_valid_ns == T0_NS
+
+
+def test_clutter_is_never_coasted() -> None:
+    params = replace(IDEAL, coast_s=10.0, false_tracks_per_scan=3.0)
+    s = sensor(params, seed=4)
+    none = np.zeros((0, 3))
+    for _ in range(20):
+        t = s.next_scan_ns
+        obs = s.scan(t, target_ids=np.zeros(0, dtype=np.int64), pos_enu_m=none, vel_enu_mps=none)
+        report = s.poll(t)[0].report
+        assert obs.coasted == ()
+        assert len(report.tracks) == obs.false_tracks
