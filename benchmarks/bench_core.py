@@ -24,6 +24,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from traffic import traffic
 
 from swarm_ca.core import (
     AircraftMemory,
@@ -52,22 +53,6 @@ def timed(fn: Callable[[], object], *, repeat: int, warmup: int = 2) -> float:
         fn()
         samples.append(time.perf_counter() - t0)
     return float(np.median(samples))
-
-
-def traffic(n: int, *, neighbours: float = 5.0, dmax_m: float = 400.0, seed: int = 0) -> Traffic:
-    """N aircraft, uniformly spread so that about ``neighbours`` lie within DMAX of each."""
-    rng = np.random.default_rng(seed)
-    side = math.sqrt(n * math.pi * dmax_m**2 / neighbours)
-    pos = np.column_stack(
-        (rng.uniform(0, side, n), rng.uniform(0, side, n), rng.uniform(-20, 20, n))
-    )
-    return Traffic.create(
-        np.arange(1, n + 1),
-        pos,
-        rng.uniform(10, 20, n),
-        rng.uniform(-math.pi, math.pi, n),
-        rng.uniform(-0.05, 0.05, n),
-    )
 
 
 def around_ownship(k: int, *, seed: int = 1, radius_m: float = 380.0) -> Snapshot:
