@@ -66,7 +66,7 @@ import swarm_ca.gcs.tick as gcs_tick
 from swarm_ca.core import AvoidanceParams, FleetMemory, Snapshot, fleet_step
 from swarm_ca.core.spatial import pairs_within
 from swarm_ca.gcs.config import GcsConfig
-from swarm_ca.gcs.shell import GcsShell
+from swarm_ca.gcs.shell import GcsShell, tune_gc
 from swarm_ca.io.bus import ZenohBus
 from swarm_ca.io.bus_config import BusConfig
 from swarm_ca.io.capture import Capture
@@ -323,6 +323,7 @@ async def run_n(
     marks = Marks()
     clock = VirtualClock()
     shell = GcsShell(config, MarkedBus(bus, marks), clock=clock)
+    tune_gc()  # as run_gcs does
     capture: Capture = shell.capture
     dmax_m = config.avoidance.dmax_m
     result = LoopResult(n)

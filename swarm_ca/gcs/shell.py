@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
 import signal
 import time
@@ -198,6 +199,19 @@ class HubAdsb:
             self.log.report(self.receiver.rejections, now_ns=now_ns)
 
 
+def tune_gc() -> None:
+    """Keep Python's cyclic collector off the tick's tail latency.
+
+    A tick allocates a few thousand short-lived objects (decoded messages, commands) and none
+    that form cycles; the default thresholds run a collection over every long-lived object
+    several times a tick. Freezing what start-up built and raising the first threshold took
+    the p95 tick at N = 1000 from 44 to 32 ms (``benchmarks/bench_gcs.py``).
+    """
+    gc.collect()
+    gc.freeze()
+    gc.set_threshold(100_000, 50, 100)
+
+
 async def run_gcs(
     config: GcsConfig,
     *,
@@ -250,6 +264,7 @@ async def run_gcs(
         shell.on_tick = show
     if on_ready is not None:
         on_ready(shell)
+    tune_gc()
     _LOG.info(
         "ground station %d running at %.1f Hz on fleet %r%s",
         config.gcs_id,

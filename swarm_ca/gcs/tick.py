@@ -41,8 +41,10 @@ from swarm_ca.io.capture import Outgoing, Sample
 from swarm_ca.io.encounter import Encounter, hold_step, partner_keys
 from swarm_ca.io.inbox import Inbox
 from swarm_ca.io.inbox import Snapshot as BusSnapshot
-from swarm_ca.io.messages import Command, Encoder, TimeLimits, VehicleState
+from swarm_ca.io.messages import SCHEMA_VERSION, Command, Encoder, TimeLimits, VehicleState
 from swarm_ca.io.world import Origin, TrackTable, build_snapshot
+
+_MSGPACK = msgspec.msgpack.Encoder()
 
 
 class BridgedReport(msgspec.Struct, frozen=True, kw_only=True):
@@ -179,19 +181,41 @@ class GcsCore:
         commands: dict[int, VehicleCommand] = {}
         conflict_now: set[int] = set()
         valid_until = now + round(cfg.command_validity_s * 1e9)
-        for vid in ids.tolist():
+        # Plain Python values once for all aircraft: per-aircraft numpy indexing would cost
+        # more than the core's whole step at N = 1000 (benchmarks/bench_gcs.py).
+        conflict_l = decision.in_conflict.tolist()
+        course_l = decision.course_rate_radps.tolist()
+        fpa_l = decision.fpa_rate_radps.tolist()
+        accel_l = decision.accel_mps2.tolist()
+        kestrel_l = decision.kestrel.tolist()
+        setpoint_l = decision.velocity_setpoint_enu_mps.tolist()
+        flags_l = decision.flags.tolist()
+        coop: dict[int, list[int]] = {}
+        tracked: dict[int, list[int]] = {}
+        for row, pid, kind in zip(
+            decision.partner_owner.tolist(),
+            decision.partner_id.tolist(),
+            decision.partner_kind.tolist(),
+            strict=True,
+        ):
+            (coop if kind == 0 else tracked).setdefault(row, []).append(pid)
+        header = {"schema": SCHEMA_VERSION, "sender_id": cfg.gcs_id, "session": self.session}
+        seq = self.encoder.take_seqs(len(ids))
+        for row, vid in enumerate(ids.tolist()):
             if cfg.command_ids and vid not in cfg.command_ids:
                 continue
-            d = decision.for_vehicle(vid)
-            if d.in_conflict:
+            in_conflict = conflict_l[row]
+            partners_v = tuple(coop.get(row, ()))
+            partners_t = tuple(tracked.get(row, ()))
+            if in_conflict:
                 conflict_now.add(vid)
-            want, over = d.in_conflict, not d.in_conflict
+            want, over = in_conflict, not in_conflict
             if vid in bridged_ids:
                 enc, want = hold_step(
                     self.encounters.get(vid, Encounter()),
                     now_ns=now,
-                    in_conflict=d.in_conflict,
-                    partners=partner_keys(d.conflict_vehicle_ids, d.conflict_track_ids, table),
+                    in_conflict=in_conflict,
+                    partners=partner_keys(partners_v, partners_t, table),
                     snapshot=snapshot,
                     table=table,
                     own_id=vid,
@@ -200,50 +224,51 @@ class GcsCore:
                 )
                 self.encounters[vid] = enc
                 over = not want
-            e, n, u = d.velocity_setpoint_enu_mps
-            f = d.flags
-            vc = VehicleCommand(
+            e, n, u = setpoint_l[row]
+            heading_rate, pitch, speed = kestrel_l[row]
+            violation, evasion_h, evasion_v, bound_h, bound_v, sense = flags_l[row]
+            setpoint_ned = (n, e, -u)
+            commands[vid] = VehicleCommand(
                 vehicle_id=vid,
                 bridged=vid in bridged_ids,
-                in_conflict=d.in_conflict,
+                in_conflict=in_conflict,
                 want_avoidance=want,
                 encounter_over=over,
-                course_rate_radps=d.course_rate_radps,
-                fpa_rate_radps=d.fpa_rate_radps,
-                accel_mps2=d.accel_mps2,
-                heading_rate_cmd_radps=d.heading_rate_cmd_radps,
-                pitch_cmd_rad=d.pitch_cmd_rad,
-                speed_cmd_mps=d.speed_cmd_mps,
-                vel_setpoint_ned_mps=(n, e, -u),
-                sense=f.sense,
-                bound_h=f.bound_h,
-                bound_v=f.bound_v,
-                conflict_vehicle_ids=d.conflict_vehicle_ids,
-                conflict_track_ids=tuple(table.source(t)[1] for t in d.conflict_track_ids),
+                course_rate_radps=course_l[row],
+                fpa_rate_radps=fpa_l[row],
+                accel_mps2=accel_l[row],
+                heading_rate_cmd_radps=heading_rate,
+                pitch_cmd_rad=pitch,
+                speed_cmd_mps=speed,
+                vel_setpoint_ned_mps=setpoint_ned,
+                sense=sense,
+                bound_h=bound_h,
+                bound_v=bound_v,
+                conflict_vehicle_ids=partners_v,
+                conflict_track_ids=tuple(table.source(t)[1] for t in partners_t),
             )
-            commands[vid] = vc
-            cmd = self.encoder.stamp(
-                Command(
-                    vehicle_id=vid,
-                    stamp_ns=now,
-                    valid_until_ns=valid_until,
-                    in_conflict=d.in_conflict,
-                    course_rate_radps=d.course_rate_radps,
-                    fpa_rate_radps=d.fpa_rate_radps,
-                    accel_mps2=d.accel_mps2,
-                    heading_rate_cmd_radps=d.heading_rate_cmd_radps,
-                    pitch_cmd_rad=d.pitch_cmd_rad,
-                    speed_cmd_mps=d.speed_cmd_mps,
-                    vel_setpoint_ned_mps=(n, e, -u),
-                    sense=f.sense,
-                    bound_h=f.bound_h,
-                    bound_v=f.bound_v,
-                    violation=f.violation,
-                    evasion_h=f.evasion_h,
-                    evasion_v=f.evasion_v,
-                )
+            cmd = Command(
+                **header,
+                seq=seq + row,
+                vehicle_id=vid,
+                stamp_ns=now,
+                valid_until_ns=valid_until,
+                in_conflict=in_conflict,
+                course_rate_radps=course_l[row],
+                fpa_rate_radps=fpa_l[row],
+                accel_mps2=accel_l[row],
+                heading_rate_cmd_radps=heading_rate,
+                pitch_cmd_rad=pitch,
+                speed_cmd_mps=speed,
+                vel_setpoint_ned_mps=setpoint_ned,
+                sense=sense,
+                bound_h=bound_h,
+                bound_v=bound_v,
+                violation=violation,
+                evasion_h=evasion_h,
+                evasion_v=evasion_v,
             )
-            publish.append(Outgoing("cmd", vid, msgspec.msgpack.encode(cmd)))
+            publish.append(Outgoing("cmd", vid, _MSGPACK.encode(cmd)))
         for vid in sorted(conflict_now - self.in_conflict):
             partners = commands[vid].conflict_vehicle_ids + commands[vid].conflict_track_ids
             events.append(f"vehicle {vid}: conflict with {list(partners)}")

@@ -10,8 +10,11 @@ Rules
 2. Quality of service is set per category, in :data:`QOS` only. Everything is
    congestion-control DROP: inputs are latest-value, so a message that cannot be sent now is
    superseded by the next one, and a publisher must never block the decision loop. Commands
-   go at a higher priority and express (no batching): the thesis's flight tests were cut
-   short by commands that queued behind other traffic.
+   go at a higher priority, so they never wait behind states and tracks (the thesis's flight
+   tests were cut short by commands that queued behind other traffic). They are *not*
+   express: a ground station sends a burst of one command per aircraft each tick, and
+   unbatched puts measured 50 us each and lost commands in bursts through a router at
+   N = 1000 (``benchmarks/bench_gcs.py``); batched, the burst goes out in a few frames.
 3. Presence comes from one liveliness subscriber *with history* on ``swarm/{fleet}/alive``,
    declared when the bus opens (never from ``liveliness().get()``). Its callback updates the
    member set under a lock and forwards the event to the asyncio loop with
@@ -115,7 +118,7 @@ QOS: Final[dict[Category, Qos]] = {
     Category.STATE: Qos(zenoh.CongestionControl.DROP, zenoh.Priority.DATA, express=False),
     Category.TRACK: Qos(zenoh.CongestionControl.DROP, zenoh.Priority.DATA, express=False),
     Category.INTENT: Qos(zenoh.CongestionControl.DROP, zenoh.Priority.DATA_HIGH, express=False),
-    Category.CMD: Qos(zenoh.CongestionControl.DROP, zenoh.Priority.INTERACTIVE_HIGH, express=True),
+    Category.CMD: Qos(zenoh.CongestionControl.DROP, zenoh.Priority.INTERACTIVE_HIGH, express=False),
 }
 
 

@@ -22,9 +22,10 @@ Rules
 from __future__ import annotations
 
 import math
+import operator
 import re
 import secrets
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from enum import StrEnum
 from typing import Annotated, Final, TypeAlias, TypeVar
 
@@ -419,11 +420,60 @@ def _classify(
     return Rejected(Reason.MALFORMED, str(err))
 
 
+_FastChecks: TypeAlias = tuple[
+    Callable[[object], tuple[float, ...]],
+    tuple[tuple[float, float], ...],
+    tuple[str, ...],
+    tuple[float, ...],
+]
+
+
+def _fast_checks(kind: type[msgspec.Struct]) -> _FastChecks:
+    scalars, vectors = _LIMITS[kind]
+    names = tuple(name for name, _, _ in scalars)
+
+    def values(part: object) -> tuple[float, ...]:
+        return tuple(getattr(part, name) for name in names)
+
+    getter: Callable[[object], tuple[float, ...]] = values
+    if len(names) > 1:
+        getter = operator.attrgetter(*names)
+    return (
+        getter,
+        tuple((low, high) for _, low, high in scalars),
+        tuple(name for name, _ in vectors),
+        tuple(limit for _, limit in vectors),
+    )
+
+
+_FAST: Final = {kind: _fast_checks(kind) for kind in _LIMITS}
+
+
+def _floats_within(part: msgspec.Struct) -> bool:
+    """Whether every float of ``part`` is within its limits (False for NaN: no comparison holds)."""
+    getter, bounds, vectors, limits = _FAST[type(part)]
+    for value, (low, high) in zip(getter(part), bounds, strict=True):
+        if not low <= value <= high:
+            return False
+    for name, limit in zip(vectors, limits, strict=True):
+        if not math.hypot(*getattr(part, name)) <= limit:
+            return False
+    return True
+
+
 def _check_floats(message: AnyMessage) -> None:
-    """Every float finite first (over the whole message), then every float within its limits."""
+    """Every float finite first (over the whole message), then every float within its limits.
+
+    The common case (everything valid) is one pass of comparisons; only a message that fails
+    it is looked at again, field by field, for the reason in the order of rule 2.
+    """
     parts: Sequence[msgspec.Struct] = (
         (message, *message.tracks) if isinstance(message, TrackReport) else (message,)
     )
+    if all(_floats_within(part) for part in parts):
+        if isinstance(message, Command) and message.valid_until_ns < message.stamp_ns:
+            raise Rejected(Reason.RANGE, "valid_until_ns is before stamp_ns")
+        return
     for part in parts:
         scalars, vectors = _LIMITS[type(part)]
         for name, _, _ in scalars:
@@ -547,6 +597,18 @@ class Encoder:
     def next_seq(self) -> int:
         """The sequence number the next message will carry."""
         return self._next_seq
+
+    def take_seqs(self, count: int) -> int:
+        """Reserve ``count`` sequence numbers; returns the first.
+
+        For a publisher that builds its messages with the header directly (a ground station
+        stamping a thousand commands a tick) instead of through :meth:`stamp`.
+        """
+        if count < 0:
+            raise ValueError(f"count must be >= 0, got {count}")
+        first = self._next_seq
+        self._next_seq += count
+        return first
 
     def stamp(self, message: M) -> M:
         """``message`` with this publisher's header (schema, sender, next seq, session)."""

@@ -174,6 +174,6 @@ def test_qos_per_category() -> None:
         QOS, zenoh.CongestionControl.DROP
     )
     assert QOS[Category.CMD].priority == zenoh.Priority.INTERACTIVE_HIGH
-    assert QOS[Category.CMD].express
+    assert not QOS[Category.CMD].express
     assert not QOS[Category.STATE].express
     assert isinstance(InMemoryNetwork(clock_ns=FakeClock()).bus(fleet=FLEET), InMemoryBus)

@@ -180,7 +180,7 @@ async def test_commands_and_states_carry_their_qos_on_the_wire(router_endpoint: 
             subscriber.undeclare()
         cmd_sample, state_sample = seen["swarm/alpha/cmd/7"], seen["swarm/alpha/state/5"]
         assert cmd_sample.priority == zenoh.Priority.INTERACTIVE_HIGH
-        assert cmd_sample.express is True
+        assert cmd_sample.express is False
         assert cmd_sample.congestion_control == zenoh.CongestionControl.DROP
         assert state_sample.priority == zenoh.Priority.DATA
         assert state_sample.congestion_control == zenoh.CongestionControl.DROP
