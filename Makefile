@@ -18,6 +18,7 @@ check: $(VENV)/.installed
 	PATH="$(abspath $(BIN)):$$PATH" scripts/check
 
 bench: $(VENV)/.installed
+	$(BIN)/pip install --quiet -e '.[bench]'
 	PATH="$(abspath $(BIN)):$$PATH" scripts/bench
 
 clean:
