@@ -52,8 +52,8 @@ class AgentGroup:
     ) -> dict[int, TickOutput]:
         """One tick of every agent: ``own`` maps each vehicle id to its autopilot report.
 
-        ``on_state`` receives every agent's own state before its decision (see
-        :meth:`AgentCore.decide`).
+        ``on_state`` receives every agent's own state first, before any agent decides (see
+        :meth:`AgentCore.prepare`); without it the states are in each agent's output.
         """
         for s in samples:
             self.inbox.put(s.key, s.payload, recv_ns=s.recv_ns)
@@ -68,12 +68,14 @@ class AgentGroup:
                 max_age_s=first.config.max_age_s,
             )
             others = aircraft_traffic(states, now_ns=now_ns, origin=first.config.origin)
+        inputs = {vid: TickInput(now_ns=now_ns, own=own.get(vid), samples=[]) for vid in self.cores}
+        # Every state goes out before anyone decides: none waits for the others' decisions.
+        if on_state is not None:
+            for vid, core in self.cores.items():
+                state = core.prepare(inputs[vid])
+                if state is not None:
+                    on_state(state)
         return {
-            vid: core.decide(
-                bus,
-                TickInput(now_ns=now_ns, own=own.get(vid), samples=[]),
-                others=others,
-                on_state=on_state,
-            )
+            vid: core.decide(bus, inputs[vid], others=others, on_state=on_state)
             for vid, core in self.cores.items()
         }

@@ -141,6 +141,7 @@ class AgentCore:
     last_own_ns: int | None = None
     encounter: Encounter = field(default_factory=Encounter)
     following: _Following = field(default_factory=_Following)
+    _prepared: tuple[int, VehicleState | None, Outgoing | None, list[str]] | None = None
 
     def __post_init__(self) -> None:
         cfg = self.config
@@ -160,33 +161,29 @@ class AgentCore:
             self.inbox.put(s.key, s.payload, recv_ns=s.recv_ns)
         return self.decide(self.inbox.poll(now_ns=inp.now_ns), inp, on_state=on_state)
 
-    def decide(
-        self,
-        bus: BusSnapshot,
-        inp: TickInput,
-        *,
-        others: Traffic | None = None,
-        on_state: Callable[[Outgoing], None] | None = None,
-    ) -> TickOutput:
-        """The tick after its bus samples went through an inbox (rules 2-8).
+    def prepare(self, inp: TickInput) -> Outgoing | None:
+        """Stamp this tick's own state (rule 3) ahead of :meth:`decide`; the message to publish.
 
-        Agents that share a host may share one inbox: each decides from the same ``bus``
-        snapshot (:class:`swarm_ca.agent.group.AgentGroup`), and ``others`` may pass the bus's
-        fresh aircraft already converted for ``inp.now_ns`` in this agent's frame (the agent
-        replaces its own row with its autopilot's report). ``on_state`` receives the own
-        ``VehicleState`` as soon as it is stamped, before the decision, so that it goes out
-        without waiting for it (it is then not repeated in the output).
+        A host running many agents publishes every agent's state first and decides after, so
+        that no state waits for other agents' decisions. :meth:`decide` with the same
+        ``inp.now_ns`` then uses this state and does not publish it again. ``None``: no fresh
+        own report (rule 2).
         """
+        state, out, events = self._stamp_state(inp)
+        self._prepared = (inp.now_ns, state, out, events)
+        return out
+
+    def _stamp_state(
+        self, inp: TickInput
+    ) -> tuple[VehicleState | None, Outgoing | None, list[str]]:
         cfg = self.config
         now = inp.now_ns
         events: list[str] = []
-        publish: list[Outgoing] = []
-
         own = inp.own
         if own is not None and abs(now - own.stamp_ns) > cfg.max_age_s * 1e9:
             own = None
         if own is None:
-            return self._hold(now, publish, events)
+            return None, None, events
         self.last_own_ns = now
         if self.origin is None:
             self.origin = Origin(own.lat_deg, own.lon_deg, own.alt_msl_m)
@@ -210,11 +207,43 @@ class AgentCore:
                 in_avoidance=bool(self.last_decision and self.last_decision.want_avoidance),
             )
         )
-        state_out = Outgoing("state", cfg.vehicle_id, msgspec.msgpack.encode(own_state))
-        if on_state is None:
-            publish.append(state_out)
-        else:
-            on_state(state_out)
+        out = Outgoing("state", cfg.vehicle_id, msgspec.msgpack.encode(own_state))
+        return own_state, out, events
+
+    def decide(
+        self,
+        bus: BusSnapshot,
+        inp: TickInput,
+        *,
+        others: Traffic | None = None,
+        on_state: Callable[[Outgoing], None] | None = None,
+    ) -> TickOutput:
+        """The tick after its bus samples went through an inbox (rules 2-8).
+
+        Agents that share a host may share one inbox: each decides from the same ``bus``
+        snapshot (:class:`swarm_ca.agent.group.AgentGroup`), and ``others`` may pass the bus's
+        fresh aircraft already converted for ``inp.now_ns`` in this agent's frame (the agent
+        replaces its own row with its autopilot's report). ``on_state`` receives the own
+        ``VehicleState`` as soon as it is stamped, before the decision, so that it goes out
+        without waiting for it (it is then not repeated in the output).
+        """
+        cfg = self.config
+        now = inp.now_ns
+        publish: list[Outgoing] = []
+        prepared = self._prepared
+        self._prepared = None
+        if prepared is None or prepared[0] != now:
+            prepared = (now, *self._stamp_state(inp))
+            if prepared[1] is not None and prepared[2] is not None:
+                if on_state is None:
+                    publish.append(prepared[2])
+                else:
+                    on_state(prepared[2])
+        _, own_state, _, events = prepared
+        if own_state is None:
+            return self._hold(now, publish, events)
+        origin = self.origin
+        assert origin is not None  # set from the first own report at the latest
 
         reports = {sid: r.message for sid, r in bus.tracks.items()}
         p = cfg.avoidance
@@ -225,7 +254,7 @@ class AgentCore:
                 states,
                 reports,
                 now_ns=now,
-                origin=self.origin,
+                origin=origin,
                 max_age_s=cfg.max_age_s,
                 r_lat_m=p.r_lat_m,
                 vo_m=p.vo_m,
@@ -233,13 +262,13 @@ class AgentCore:
             )
         else:
             aircraft = with_vehicle(
-                others, aircraft_traffic([own_state], now_ns=now, origin=self.origin)
+                others, aircraft_traffic([own_state], now_ns=now, origin=origin)
             )
             tracks, table = track_traffic(
                 list(reports.values()),
                 aircraft=aircraft,
                 now_ns=now,
-                origin=self.origin,
+                origin=origin,
                 max_age_s=cfg.max_age_s,
                 r_lat_m=p.r_lat_m,
                 vo_m=p.vo_m,
