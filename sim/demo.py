@@ -214,7 +214,11 @@ class Demo:
         self.procs: list[Proc] = []
         self.legs = layout(DEFAULT_GROUPS[mode] if groups is None else groups, mode)
         self.router_port = free_port(kind=socket.SOCK_STREAM)
-        self.hub_port = free_port()
+        # Every UDP port of the trial at once, held until all are chosen: ports picked one by
+        # one can repeat, and two simulated vehicles on one port would swap their agents.
+        udp = _distinct_udp_ports(len(self.legs) + 1)
+        self.hub_port = udp[0]
+        self.vehicle_ports = dict(zip((leg.vehicle_id for leg in self.legs), udp[1:], strict=True))
         self.rec = Recording()
         self.t0_ns = 0
         single = [leg for leg in self.legs if leg.group == "intruder"]
@@ -362,7 +366,7 @@ class Demo:
                 # One ground-station radio for every bridged aircraft (several system ids).
                 mavlink = f"udpout:127.0.0.1:{self.hub_port}"
             else:
-                ports[leg.vehicle_id] = port = free_port()
+                ports[leg.vehicle_id] = port = self.vehicle_ports[leg.vehicle_id]
                 mavlink = f"udpin:127.0.0.1:{port}"
             vehicles.append(
                 self._spawn(f"vehicle-{leg.vehicle_id}", self._vehicle_args(leg, mavlink))
@@ -386,6 +390,8 @@ class Demo:
                     FLEET,
                     "--mavlink",
                     f"udpout:127.0.0.1:{ports[leg.vehicle_id]}",
+                    "--system-id",
+                    str(leg.vehicle_id),
                     "--connect",
                     self.endpoint,
                     "--origin",
@@ -610,6 +616,20 @@ class Demo:
             f"t = {t_s:5.1f} s: states from {len(self.rec.pos)} aircraft; in conflict now: "
             f"{avoiding or 'none'}; closest so far {closest}"
         )
+
+
+def _distinct_udp_ports(n: int) -> list[int]:
+    """``n`` different loopback UDP ports, free when chosen."""
+    socks = []
+    try:
+        for _ in range(n):
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            sock.bind(("127.0.0.1", 0))
+            socks.append(sock)
+        return [int(sock.getsockname()[1]) for sock in socks]
+    finally:
+        for sock in socks:
+            sock.close()
 
 
 GARBAGE_SENDER = 901
