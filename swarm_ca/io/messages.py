@@ -11,9 +11,12 @@ Rules
    version), ``wrong_kind`` (the ``kind`` tag is not the key's category), ``non_finite`` (a
    NaN or infinity anywhere), ``range`` (outside the physical limits below), ``key_mismatch``
    (the id in the message is not the id in the key).
-3. Integer limits are msgspec ``Meta`` constraints on the types. Float limits are explicit
-   checks, because msgspec fails a NaN against ``ge``/``le`` with the same error as an
-   out-of-range value, and a NaN must be reported as ``non_finite``.
+3. Integer limits are msgspec ``Meta`` constraints on the types, checked while decoding: an
+   integer out of its range is reported as ``range`` before any float is looked at (a
+   message with both a NaN and a bad integer is ``range``). Float limits are explicit checks,
+   because msgspec fails a NaN against ``ge``/``le`` with the same error as an out-of-range
+   value, and a NaN must be reported as ``non_finite``. An unstamped header (rule 1) is
+   ``malformed``, checked after ``schema`` and ``wrong_kind``.
 4. A track report is valid or rejected as a whole: a sensor bridge that emits one bad track
    is a broken bridge, and the counters must say so.
 5. Nothing here reads a clock: :func:`check_time` takes ``now_ns``.
