@@ -84,7 +84,9 @@ def column(chunks: list[Any], entity: str, name: str) -> list[Any]:
         if c.entity_path != f"/{entity}":
             continue
         batch = c.to_record_batch()
-        times = batch.column(batch.schema.get_field_index(TIMELINE)).to_pylist()
+        # As integers: a nanosecond timestamp does not convert to datetime without pandas.
+        timeline = batch.column(batch.schema.get_field_index(TIMELINE))
+        times = timeline.cast("int64").to_pylist()
         values = batch.column(batch.schema.get_field_index(name)).to_pylist()
         rows.extend(zip(times, values, strict=True))
     rows.sort(key=lambda r: r[0])
