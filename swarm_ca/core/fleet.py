@@ -14,10 +14,51 @@ On the same snapshot and memories they agree: :func:`decide_own` gives :func:`fl
 commands whenever the neighbour flags it is given are the fleet's, and on a tick where nothing
 is latched yet also when none are given (its neighbours are then evaluated from fresh memory).
 
+Rules of the production step, after rules 1-6 of :mod:`swarm_ca.core.avoidance` (each one
+off in :meth:`~swarm_ca.core.params.AvoidanceParams.options_off`, which is the corrected
+algorithm):
+
+7. DMAX gate (CORRECTIONS K4): a decision stands only if some intruder in both conflict lists
+   is closer than DMAX; otherwise the own-ship is clear and its flags are reset.
+8. Escape (``escape_rule``). An own-ship inside some intruder's protected volume (rule 1's
+   violation), or on a collision course that no heading escapes (both planes in conflict
+   without a usable cone: O2, K7, K15, typically a slow own-ship against a fast intruder),
+   flies the range-opening manoeuvre of :func:`~swarm_ca.core.safeguards.escape_rates` from
+   the intruder it is deepest inside, else the nearest blocking one: course toward the bearing
+   away from it, flight-path angle toward its latched sense (away vertically without one, climb
+   when level), speed held. It is then in conflict with every such intruder (its partners; the
+   cooperative ones join its coordination cluster). The thesis commands nothing there; with an
+   uncertain track, whose estimate falls inside the widened volume exactly at the closest
+   approach, the avoidance stopped when it mattered most.
+9. Latch hold (``latch_hold_margin``). A guidance bound or a vertical sense that rules 5-7
+   would release is kept while some intruder inside DMAX is predicted, at constant velocities,
+   to come horizontally within (1 + margin) times its R, or while nothing is in sight (a track
+   that drops out for a scan is no evidence that the encounter is over). Only the choices are
+   held, not the evasion flags: conflict still needs rule 5, and an aircraft that holds but is
+   not in conflict takes no part in coordination; when its conflict resumes it flies the held
+   bound and sense (production coordination rule 5). Vertical separation does not release a
+   hold: it is what the held sense is building. Noise makes the conflict flicker, and every gap
+   re-chose bound and sense from noisy rates: reversals of the turn and of the climb.
+10. Path speed rule (``path_speed_rule``). While some intruder inside DMAX, flying on, would
+    enter the protected volume about the own-ship's current position, an own-ship in conflict
+    is not slowed (a negative along-track command becomes zero). The own velocities that
+    collide with such an intruder form a convex set (its velocity plus the cone of relative
+    velocities that enter the volume) holding the current velocity and, since its path crosses
+    the own position, zero: every slower velocity on the same course collides as well. Slowing
+    cannot resolve the conflict, and once the own speed is below the distance from zero to the
+    set's boundary (the intruder's speed times R / r head-on, less otherwise) no heading does:
+    the cone becomes the full circle and rule 5 has nothing to steer on (6.5 m/s against 14 m/s
+    head-on at 58 m with R = 40 m). Slowing stays allowed when the intruder's path misses the
+    own position (letting a crossing intruder pass ahead).
+
+Rules 8-10 need no memory beyond the flags: the ground station and the agents reproduce them
+from the same snapshot and the flags published in ``Intent``.
+
 Degenerate inputs have finite answers: an own-ship slower than ``min_speed_mps`` is evaluated
 at that speed along its course; an intruder slower than ``stationary_speed_mps`` is a static
-obstacle; coincident positions are a loss of separation (no cone, no command). A command that
-still came out non-finite is replaced by zero and counted in ``FleetDecision.degenerate``.
+obstacle; coincident positions are a loss of separation (no cone; rule 8 escapes vertically).
+A command that still came out non-finite is replaced by zero and counted in
+``FleetDecision.degenerate``.
 """
 
 from __future__ import annotations
@@ -33,6 +74,7 @@ from swarm_ca.core.coordination import coordinate_vertical
 from swarm_ca.core.corrections import CORRECTED
 from swarm_ca.core.params import AvoidanceParams
 from swarm_ca.core.planes import PairKinematics
+from swarm_ca.core.safeguards import depth_inside, enters_cylinder, escape_rates, velocity_enu
 from swarm_ca.core.spatial import pairs_within
 
 FloatArray = NDArray[np.float64]
@@ -340,6 +382,9 @@ class Evaluation:
     pair_kind: IntArray
     pair_target: IntArray
     listed: BoolArray
+    hold: BoolArray
+    """Per own-ship: rule 9 holds its latched choices (its sense is kept if it is not in
+    conflict)."""
 
 
 def _guidance(params: AvoidanceParams) -> GuidanceOptions:
@@ -432,8 +477,8 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
     own_flags = OwnFlags(*(flags[:, k].copy() for k in range(5)))
     d = decide(kin, seg, n_own, own_flags, CORRECTED, _guidance(params))
 
-    # DMAX gate (CORRECTIONS K4): keep the command iff some intruder in both conflict lists is
-    # closer than DMAX.
+    # Rule 7, the DMAX gate (CORRECTIONS K4): keep the command iff some intruder in both
+    # conflict lists is closer than DMAX.
     close = d.listed_h & d.listed_v & (d.geometry.range_m < params.dmax_m)
     gate = np.bincount(seg[close], minlength=n_own) > 0
     conflict = d.conflict & gate
@@ -445,19 +490,148 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
     new_flags[gated] = 0
     listed = (d.listed_h | d.listed_v) & conflict[seg]
     zero = np.zeros(n_own)
+    course_rate = np.where(conflict, d.course_rate_radps, zero)
+    fpa_rate = np.where(conflict, d.fpa_rate_radps, zero)
+    accel = np.where(conflict, d.accel_mps2, zero)
+    out = _safeguards(
+        _Commands(
+            conflict, course_rate, fpa_rate, accel, new_flags, listed, np.zeros(n_own, np.bool_)
+        ),
+        kin,
+        seg,
+        d,
+        flags,
+        params,
+    )
     return Evaluation(
         own=own,
         decisions=d,
-        conflict=conflict,
-        course_rate=np.where(conflict, d.course_rate_radps, zero),
-        fpa_rate=np.where(conflict, d.fpa_rate_radps, zero),
-        accel=np.where(conflict, d.accel_mps2, zero),
-        flags=new_flags,
+        conflict=out.conflict,
+        course_rate=out.course_rate,
+        fpa_rate=out.fpa_rate,
+        accel=out.accel,
+        flags=out.flags,
         pair_seg=seg,
         pair_kind=kind,
         pair_target=target,
-        listed=listed,
+        listed=out.listed,
+        hold=out.hold,
     )
+
+
+@dataclass(slots=True)
+class _Commands:
+    """One evaluation's per-own-ship outputs while the production rules 8-10 amend them."""
+
+    conflict: BoolArray
+    course_rate: FloatArray
+    fpa_rate: FloatArray
+    accel: FloatArray
+    flags: IntArray
+    listed: BoolArray
+    hold: BoolArray
+
+
+def _safeguards(
+    out: _Commands,
+    kin: PairKinematics,
+    seg: IntArray,
+    d: Decisions,
+    flags_in: IntArray,
+    params: AvoidanceParams,
+) -> _Commands:
+    """Rules 8-10 of the module (each off when its parameter is), on the own-ships they concern.
+
+    ``kin`` holds the evaluated (wrapped) pair kinematics, ``flags_in`` the flags the own-ships
+    came with; ``out`` holds the decision after the DMAX gate and is updated in place.
+    """
+    n_own = out.conflict.shape[0]
+    inside_dmax = d.geometry.range_m < params.dmax_m
+
+    def rel_pos(rows: IntArray) -> FloatArray:
+        return np.stack(
+            (
+                kin.x_m[rows] - kin.own_x_m[rows],
+                kin.y_m[rows] - kin.own_y_m[rows],
+                kin.z_m[rows] - kin.own_z_m[rows],
+            ),
+            axis=1,
+        )
+
+    def intruder_vel(rows: IntArray) -> FloatArray:
+        return velocity_enu(kin.speed_mps[rows], kin.course_rad[rows], kin.fpa_rad[rows])
+
+    if params.escape_rule:
+        # Rule 8: inside a protected volume, or where no heading escapes in either plane, open
+        # the range instead of commanding nothing.
+        inside = d.geometry.violation
+        blocked = d.horizontal.plane_conflict & d.vertical.plane_conflict & inside_dmax
+        blocked &= ~out.conflict[seg]
+        candidate = np.flatnonzero(inside | blocked)
+        if candidate.size:
+            # The intruder the own-ship is deepest inside, else the nearest blocking one.
+            priority = np.where(
+                inside[candidate],
+                2.0 + depth_inside(rel_pos(candidate), kin.r_lat_m[candidate], kin.vo_m[candidate]),
+                1.0 - d.geometry.range_m[candidate] / params.dmax_m,
+            )
+            cseg = seg[candidate]
+            order = np.lexsort((-priority, cseg))
+            first = np.concatenate(([True], cseg[order][1:] != cseg[order][:-1]))
+            pick = candidate[order[first]]
+            escaping = np.zeros(n_own, dtype=np.bool_)
+            escaping[seg[pick]] = True
+            course, fpa, _ = escape_rates(
+                rel_pos(pick),
+                kin.own_course_rad[pick],
+                kin.own_fpa_rad[pick],
+                flags_in[seg[pick], 5],
+                fpa_target_rad=params.escape_fpa_rad,
+                time_constant_s=params.setpoint_lead_s,
+            )
+            out.conflict = out.conflict | escaping
+            out.course_rate[seg[pick]] = course
+            out.fpa_rate[seg[pick]] = fpa
+            out.accel[seg[pick]] = 0.0
+            out.listed[candidate] = True
+    if params.latch_hold_margin is not None:
+        # Rule 9: latched choices outlast a gap in the conflict while an intruder still threatens,
+        # or nothing is in sight (a track that drops out for a scan or two).
+        hold = out.hold
+        hold[np.bincount(seg, minlength=n_own) == 0] = True
+        released = (
+            ((flags_in[:, 3] != 0) & (out.flags[:, 3] == 0))
+            | ((flags_in[:, 4] != 0) & (out.flags[:, 4] == 0))
+            | ((flags_in[:, 5] != 0) & ~out.conflict)
+        )
+        rows = np.flatnonzero(released[seg] & inside_dmax)
+        if rows.size:
+            own_vel = velocity_enu(
+                kin.own_speed_mps[rows], kin.own_course_rad[rows], kin.own_fpa_rad[rows]
+            )
+            grow = 1.0 + params.latch_hold_margin
+            # Horizontal threat only: the vertical separation that the held sense builds must
+            # not be what releases it.
+            near = enters_cylinder(
+                rel_pos(rows),
+                intruder_vel(rows) - own_vel,
+                grow * kin.r_lat_m[rows],
+                np.full(rows.shape[0], np.inf),
+            )
+            hold[np.unique(seg[rows[near]])] = True
+        for col in (3, 4):
+            keep = hold & (out.flags[:, col] == 0)
+            out.flags[keep, col] = flags_in[keep, col]
+    if params.path_speed_rule:
+        # Rule 10: no slowdown while an intruder's path crosses the volume where the own-ship is.
+        slowing = out.conflict & (out.accel < 0.0)
+        rows = np.flatnonzero(slowing[seg] & inside_dmax)
+        if rows.size:
+            crossing = enters_cylinder(
+                rel_pos(rows), intruder_vel(rows), kin.r_lat_m[rows], kin.vo_m[rows]
+            )
+            out.accel[np.unique(seg[rows[crossing]])] = 0.0
+    return out
 
 
 def _target_ids(snap: Snapshot, ev: Evaluation) -> IntArray:
@@ -551,7 +725,7 @@ def fleet_step(
         ac.ids, ev.conflict, ev.fpa_rate, edges=_edges(ev), latched_sense=flags[:, 5]
     )
     new_flags = ev.flags.copy()
-    new_flags[:, 5] = coord.sense
+    new_flags[:, 5] = np.where(ev.hold & ~ev.conflict, flags[:, 5], coord.sense)
     course_rate, fpa_rate, accel, kestrel, setpoint, degenerate = _finish(
         snapshot,
         rows,
@@ -637,6 +811,8 @@ def decide_own(
             fpa_rate, sense = coord.fpa_rate_radps, coord.sense
         else:
             fpa_rate, sense = _coordinate_cluster(snapshot, own_row, ev, all_flags, params)
+    if ev.hold[0] and not ev.conflict[0]:
+        sense = np.array([memory.flags.sense], dtype=np.int64)
     new_flags = ev.flags.copy()
     new_flags[:, 5] = sense
     kestrel_prev = np.array(

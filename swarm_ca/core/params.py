@@ -2,8 +2,9 @@
 
 Defaults: the thesis's Table 3-7 (DMAX 400 m, lateral separation R 30 m, vertical offset VO 10 m),
 N = 2 (Ch. IV §2.1), dt 0.1 s, and the production options on (tie rule, minimum-speed rule,
-command limits, pruning radius 1.5 x DMAX). :meth:`AvoidanceParams.options_off` gives the corrected
-algorithm with every production option off.
+command limits, pruning radius 1.5 x DMAX, and the safeguards for uncertain tracks: escape rule,
+latch hold, path speed rule). :meth:`AvoidanceParams.options_off` gives the corrected algorithm
+with every production option off.
 """
 
 from __future__ import annotations
@@ -73,6 +74,32 @@ class AvoidanceParams:
         Saturation of the commands; None leaves them unbounded (the thesis).
     setpoint_lead_s : float
         Look-ahead of the velocity-vector setpoint form.
+    escape_rule : bool
+        Inside an intruder's protected volume (the thesis's violation, where it commands
+        nothing), or where no heading escapes in either plane, fly the range-opening manoeuvre
+        (``swarm_ca.core.fleet`` rule 8).
+    escape_fpa_rad : float
+        The flight-path angle the escape climbs or descends to, at most ``max_abs_fpa_rad``.
+    latch_hold_margin : float or None
+        Keep a latched guidance bound or vertical sense that the decision would release while
+        some intruder inside DMAX is predicted to pass horizontally within (1 + margin) times
+        its R, or nothing is in sight (rule 9); None releases them at the first clear tick (the
+        thesis). No unit.
+    path_speed_rule : bool
+        No slowdown while an intruder's path crosses the own-ship's protected volume where it
+        is (rule 10).
+
+    Notes
+    -----
+    The three safeguards are on by default because they are clearly better against uncertain
+    tracks and change nothing measurable elsewhere (``benchmarks/study_noisy_tracks.py``): a
+    non-cooperative intruder head-on through the realistic sensor and k = 2 widening lost
+    separation in 3 of 40 seeds (11 of 200) without them and in none of 1000 with them; the
+    latch hold is the largest part, the escape and the path speed rule each remove the rest.
+    The thesis scenarios keep their goldens except the head-on, where the path speed rule
+    keeps the speed (closest approach 19.4 s instead of 19.7 s, thesis 19.5 s; miss 30.4 m
+    instead of 30.1 m), and the Monte-Carlo batch of ``bench_sim.py`` keeps 29 losses of
+    separation in 10 000 while near collisions fall from 13 to 5 (the escape).
     """
 
     dmax_m: float = 400.0
@@ -89,9 +116,13 @@ class AvoidanceParams:
     max_abs_fpa_rad: float = 1.2
     limits: CommandLimits | None = field(default_factory=CommandLimits)
     setpoint_lead_s: float = 1.0
+    escape_rule: bool = True
+    escape_fpa_rad: float = 0.35
+    latch_hold_margin: float | None = 1.0
+    path_speed_rule: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("tie_rule", "min_speed_rule"):
+        for name in _SWITCHES:
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.limits is not None and not isinstance(self.limits, CommandLimits):
@@ -107,8 +138,14 @@ class AvoidanceParams:
             "stationary_speed_mps",
             "max_abs_fpa_rad",
             "setpoint_lead_s",
+            "escape_fpa_rad",
         ):
             _positive(name, getattr(self, name))
+        if self.latch_hold_margin is not None:
+            m = self.latch_hold_margin
+            number = isinstance(m, int | float) and not isinstance(m, bool)
+            if not (number and math.isfinite(m) and m >= 0.0):
+                raise ValueError(f"latch_hold_margin must be >= 0 or None, got {m!r}")
         if self.prune_radius_m is not None:
             _positive("prune_radius_m", self.prune_radius_m)
             if self.prune_radius_m < self.dmax_m:
@@ -118,6 +155,11 @@ class AvoidanceParams:
                 )
         if self.max_abs_fpa_rad >= math.pi / 2.0:
             raise ValueError("max_abs_fpa_rad must be below pi/2")
+        if self.escape_fpa_rad > self.max_abs_fpa_rad:
+            raise ValueError(
+                f"escape_fpa_rad ({self.escape_fpa_rad}) must not exceed max_abs_fpa_rad "
+                f"({self.max_abs_fpa_rad})"
+            )
         if self.r_lat_m >= self.dmax_m:
             raise ValueError(
                 f"r_lat_m ({self.r_lat_m}) must be smaller than dmax_m ({self.dmax_m})"
@@ -126,7 +168,15 @@ class AvoidanceParams:
     @classmethod
     def options_off(cls, **overrides: Any) -> AvoidanceParams:
         """The corrected algorithm with every production option off (no pruning)."""
-        base = cls(prune_radius_m=None, tie_rule=False, min_speed_rule=False, limits=None)
+        base = cls(
+            prune_radius_m=None,
+            tie_rule=False,
+            min_speed_rule=False,
+            limits=None,
+            escape_rule=False,
+            latch_hold_margin=None,
+            path_speed_rule=False,
+        )
         return replace(base, **overrides)
 
     @classmethod
@@ -134,7 +184,7 @@ class AvoidanceParams:
         """Parameters from a mapping (a parsed TOML table); unknown keys are an error.
 
         ``limits`` may be a table with the :class:`CommandLimits` fields, or ``false`` for none;
-        ``prune_radius_m`` may be ``false`` for no pruning.
+        ``prune_radius_m`` and ``latch_hold_margin`` may be ``false`` for none.
         """
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
@@ -156,9 +206,13 @@ class AvoidanceParams:
                 kw["limits"] = CommandLimits(**lim)
             else:
                 raise ValueError("limits must be a table of CommandLimits fields or false")
-        if kw.get("prune_radius_m") is False:
-            kw["prune_radius_m"] = None
-        for name in ("tie_rule", "min_speed_rule"):
+        for name in ("prune_radius_m", "latch_hold_margin"):
+            if kw.get(name) is False:
+                kw[name] = None
+        for name in _SWITCHES:
             if name in kw and not isinstance(kw[name], bool):
                 raise ValueError(f"{name} must be true or false, got {kw[name]!r}")
         return cls(**kw)
+
+
+_SWITCHES = ("tie_rule", "min_speed_rule", "escape_rule", "path_speed_rule")

@@ -7,6 +7,7 @@ call. Production rule: per conflict cluster, by vehicle id, latched for the enco
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -283,7 +284,12 @@ def test_pair_latched_at_different_times_keeps_opposite_senses() -> None:
 
 # ---------------------------------------------------------------- production over time
 def _fly_pair(
-    pos: np.ndarray, course: np.ndarray, speed: np.ndarray, ids: list[int], ticks: int
+    pos: np.ndarray,
+    course: np.ndarray,
+    speed: np.ndarray,
+    ids: list[int],
+    ticks: int,
+    params: AvoidanceParams = DEFAULT,
 ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Fly aircraft with fleet_step; per tick (in_conflict, senses, fpa commands)."""
     fpa = np.zeros(len(ids))
@@ -291,7 +297,7 @@ def _fly_pair(
     out = []
     for _ in range(ticks):
         snap = Snapshot.of(Traffic.create(ids, pos, speed, course, fpa))
-        memory, fd = fleet_step(memory, snap, DEFAULT)
+        memory, fd = fleet_step(memory, snap, params)
         out.append((fd.in_conflict.copy(), fd.flags[:, 5].copy(), fd.fpa_rate_radps.copy()))
         cos_g = np.cos(fpa)
         vel = np.column_stack(
@@ -304,12 +310,23 @@ def _fly_pair(
     return out
 
 
+PERTURBED_HEAD_ON = (np.array([[-180.0, 0.0, 0.0], [180.0, 4.0, 1.5]]), 0.01, (14.0, 15.0))
+
+
 @pytest.mark.parametrize("ids", [[1, 2], [9, 4]])
 def test_sense_is_latched_until_the_aircraft_leaves_conflict(ids: list[int]) -> None:
-    # A slightly perturbed head-on (no exact tie): each aircraft keeps the sense it latched on
-    # entering the conflict, and drops it when the conflict ends.
-    pos = np.array([[-180.0, 0.0, 0.0], [180.0, 4.0, 1.5]])
-    hist = _fly_pair(pos, np.array([0.0, math.pi + 0.01]), np.array([14.0, 15.0]), ids, 200)
+    # A slightly perturbed head-on (no exact tie), without the latch hold (fleet rule 9): each
+    # aircraft keeps the sense it latched on entering the conflict, and drops it when the
+    # conflict ends.
+    pos, offset, speeds = PERTURBED_HEAD_ON
+    hist = _fly_pair(
+        pos,
+        np.array([0.0, math.pi + offset]),
+        np.array(speeds),
+        ids,
+        200,
+        replace(DEFAULT, latch_hold_margin=None),
+    )
     for k in range(2):
         assert any(c[k] for c, _, _ in hist), "no conflict"
         for t, (conflict, sense, fpa) in enumerate(hist):
@@ -322,6 +339,34 @@ def test_sense_is_latched_until_the_aircraft_leaves_conflict(ids: list[int]) -> 
                 assert sense[k] == hist[t - 1][1][k]
             assert fpa[k] == 0.0 or _sign(float(fpa[k])) == sense[k]
     # Opposite senses, the lower id keeping its own.
+    both = [s for c, s, _ in hist if c.all()]
+    assert both
+    assert all(s[0] == -s[1] for s in both)
+
+
+@pytest.mark.parametrize("ids", [[1, 2], [9, 4]])
+def test_latch_hold_keeps_the_sense_until_the_encounter_is_over(ids: list[int]) -> None:
+    # The same encounter with the default latch hold (fleet rule 9): once latched, a sense
+    # outlasts the end of the conflict while the other aircraft is still to pass within the
+    # hold band, never changes meanwhile, and is released once the encounter is over.
+    pos, offset, speeds = PERTURBED_HEAD_ON
+    hist = _fly_pair(pos, np.array([0.0, math.pi + offset]), np.array(speeds), ids, 300)
+    for k in range(2):
+        senses = [int(s[k]) for _, s, _ in hist]
+        first = next(t for t, (c, _, _) in enumerate(hist) if c[k])
+        assert all(v == 0 for v in senses[:first])
+        latched = senses[first]
+        assert latched != 0
+        held = [t for t in range(first, len(hist)) if senses[t] != 0]
+        # One stretch of the latched sense, released before the end of the run.
+        assert held == list(range(first, held[-1] + 1))
+        assert {senses[t] for t in held} == {latched}
+        assert held[-1] < len(hist) - 1
+        # It outlived the conflict: some tick holds the sense without being in conflict.
+        assert any(not hist[t][0][k] for t in held)
+        for t in held:
+            fpa = hist[t][2]
+            assert fpa[k] == 0.0 or _sign(float(fpa[k])) == latched
     both = [s for c, s, _ in hist if c.all()]
     assert both
     assert all(s[0] == -s[1] for s in both)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -238,6 +239,44 @@ def test_decide_own_agrees_with_fleet_step_on_thesis_scenarios(
     assert commanded > 0
 
 
+def _noisy(snap: Snapshot, rng: np.random.Generator) -> Snapshot:
+    """The snapshot with its tracks seen by a noisy sensor: 5 m and 3 deg of error, R 40 m."""
+    t = snap.tracks
+    n = len(t)
+    noisy = Traffic.create(
+        t.ids,
+        t.pos_enu_m + rng.normal(0.0, 5.0, (n, 3)),
+        t.speed_mps + rng.normal(0.0, 1.0, n),
+        t.course_rad + rng.normal(0.0, 0.05, n),
+        t.fpa_rad,
+        r_lat_m=np.full(n, 40.0),
+        vo_m=np.full(n, 26.0),
+    )
+    return Snapshot(snap.aircraft, noisy)
+
+
+def test_decide_own_agrees_with_fleet_step_through_escapes_and_holds() -> None:
+    # Encounters with noisy, widened tracks exercise the safeguards (rules 8-10): escapes inside
+    # a volume and latches held through gaps, which decide_own must reproduce from the flags.
+    escapes = holds = 0
+    for seed in range(8):
+        rng = np.random.default_rng(3000 + seed)
+        truth = random_snapshot(
+            rng,
+            int(rng.integers(2, 4)),
+            int(rng.integers(1, 3)),
+            meet_in_s=float(rng.uniform(8, 12)),
+        )
+        memory = FleetMemory.empty()
+        for _ in range(100):
+            memory, fd = check_agreement(memory, _noisy(truth, rng), DEFAULT)
+            escapes += int((fd.violation & fd.in_conflict).sum())
+            holds += int((~fd.in_conflict & (fd.flags[:, 5] != 0)).sum())
+            truth = propagate(truth, fd, DT_S)
+    assert escapes > 0
+    assert holds > 0
+
+
 # -------------------------------------------------------------------------- (b) degenerate
 def _step(snap: Snapshot, memory: FleetMemory | None = None) -> FleetDecision:
     _, fd = fleet_step(FleetMemory.empty() if memory is None else memory, snap, DEFAULT)
@@ -325,13 +364,20 @@ def test_two_hovering_aircraft_near_each_other() -> None:
     assert fd.ids.tolist() == [4, 5]
 
 
-@pytest.mark.parametrize("dz_m", [0.0, 3.0])
-def test_coincident_positions_are_a_loss_of_separation_without_command(dz_m: float) -> None:
-    snap = Snapshot(
+def _coincident(dz_m: float) -> Snapshot:
+    return Snapshot(
         Traffic.create([1, 2], [[5.0, 5.0, 5.0], [5.0, 5.0, 5.0 + dz_m]], [14.0, 12.0], [0.0, 1.0]),
         Traffic.create([3], [[5.0, 5.0, 5.0]], [10.0], [2.0]),
     )
-    fd = _step(snap)
+
+
+@pytest.mark.parametrize("dz_m", [0.0, 3.0])
+def test_coincident_positions_are_a_loss_of_separation_without_command_in_the_thesis(
+    dz_m: float,
+) -> None:
+    snap = _coincident(dz_m)
+    _, fd = fleet_step(FleetMemory.empty(), snap, replace(DEFAULT, escape_rule=False))
+    assert fd.degenerate == 0
     assert fd.violation.tolist() == [True, True]
     assert fd.in_conflict.tolist() == [False, False]
     assert np.all(fd.course_rate_radps == 0.0)
@@ -340,6 +386,48 @@ def test_coincident_positions_are_a_loss_of_separation_without_command(dz_m: flo
     # The Kestrel commands hold the current state.
     np.testing.assert_array_equal(fd.kestrel[:, 1], snap.aircraft.fpa_rad)
     np.testing.assert_array_equal(fd.kestrel[:, 2], snap.aircraft.speed_mps)
+
+
+@pytest.mark.parametrize("dz_m", [0.0, 3.0])
+def test_coincident_positions_escape_vertically_in_opposite_senses(dz_m: float) -> None:
+    # Rule 8: straight above or below, no horizontal direction opens the range, so only the
+    # vertical escape acts; the pair is one cluster and leaves in opposite senses, speed held.
+    fd = _step(_coincident(dz_m))
+    assert fd.violation.tolist() == [True, True]
+    assert fd.in_conflict.tolist() == [True, True]
+    one, two = fd.for_vehicle(1), fd.for_vehicle(2)
+    assert one.conflict_vehicle_ids == (2,)
+    assert one.conflict_track_ids == (3,)
+    assert np.all(fd.accel_mps2 == 0.0)
+    assert one.course_rate_radps == 0.0
+    assert one.flags.sense == -two.flags.sense != 0
+    assert _sign(one.fpa_rate_radps) == one.flags.sense
+    assert _sign(two.fpa_rate_radps) == two.flags.sense
+
+
+def test_a_pair_inside_each_others_volume_escapes_apart() -> None:
+    # Rule 8: 12 m apart horizontally, aircraft 2 4 m above, crossing: each turns toward the
+    # bearing away from the other and leaves vertically away from it, speed held.
+    snap = Snapshot.of(
+        Traffic.create([1, 2], [[0.0, 0.0, 0.0], [12.0, 0.0, 4.0]], 14.0, [math.pi / 2, 0.0])
+    )
+    fd = _step(snap)
+    one, two = fd.for_vehicle(1), fd.for_vehicle(2)
+    assert one.in_conflict
+    assert two.in_conflict
+    assert one.violation
+    # Aircraft 1 flies north with aircraft 2 to its right (east): it turns left; aircraft 2 flies
+    # east with aircraft 1 behind it: it turns on toward the east, a small correction at most.
+    assert one.course_rate_radps > 0.0
+    assert abs(two.course_rate_radps) < abs(one.course_rate_radps)
+    assert (one.flags.sense, two.flags.sense) == (-1, 1)
+    assert one.fpa_rate_radps < 0.0 < two.fpa_rate_radps
+    assert one.accel_mps2 == two.accel_mps2 == 0.0
+    assert one.conflict_vehicle_ids == (2,)
+
+
+def _sign(x: float) -> int:
+    return (x > 0.0) - (x < 0.0)
 
 
 @pytest.mark.parametrize(

@@ -474,7 +474,9 @@ def separation(rel: np.ndarray) -> tuple[float, float, float, bool]:
 
 
 @functools.cache
-def fly_head_on(seed: int, params: SensorParams, *, k_sigma: float) -> Encounter:
+def fly_head_on(
+    seed: int, sensor: SensorParams, *, k_sigma: float, params: AvoidanceParams = PARAMS
+) -> Encounter:
     """Own-ship 1 and a non-cooperative intruder head-on at 14 m/s each, same altitude.
 
     A ground radar (``RADAR``) sees both (the own-ship as a cooperative target, whose echo rule 4
@@ -487,8 +489,8 @@ def fly_head_on(seed: int, params: SensorParams, *, k_sigma: float) -> Encounter
     """
     own_pos, own_vel = np.array([0.0, -210.0, 50.0]), np.array([0.0, 14.0, 0.0])
     intruder_pos0, intruder_vel = np.array([0.0, 210.0, 50.0]), np.array([0.0, -14.0, 0.0])
-    sensor = SimulatedSensor(
-        params,
+    radar = SimulatedSensor(
+        sensor,
         encoder=Encoder(sender_id=SENSOR_ID, session=1),
         origin=ORIGIN,
         rng=np.random.default_rng(seed),
@@ -500,21 +502,21 @@ def fly_head_on(seed: int, params: SensorParams, *, k_sigma: float) -> Encounter
     memory = FleetMemory.empty()
     reports: dict[int, TrackReport] = {}
     rel, suppressed = [], 0
-    gain = 1.0 - math.exp(-DT_S / PARAMS.setpoint_lead_s)
+    gain = 1.0 - math.exp(-DT_S / params.setpoint_lead_s)
     step_vel = own_vel  # the velocity flown over the last step
     for k in range(round(18.0 / DT_S) + 1):  # closest approach at 15 s
         now = T0_NS + k * 100_000_000
-        while sensor.next_scan_ns <= now:
-            t = sensor.next_scan_ns
+        while radar.next_scan_ns <= now:
+            t = radar.next_scan_ns
             back_s = (now - t) * 1e-9  # the own-ship flew straight since the scan
             intruder_pos = intruder_pos0 + intruder_vel * (t - T0_NS) * 1e-9
-            sensor.scan(
+            radar.scan(
                 t,
                 target_ids=[1, 7],
                 pos_enu_m=[own_pos - step_vel * back_s, intruder_pos],
                 vel_enu_mps=[step_vel, intruder_vel],
             )
-        for release in sensor.poll(now):
+        for release in radar.poll(now):
             msg = decode(release.payload, category=Category.TRACK, key_id=SENSOR_ID)
             assert isinstance(msg, TrackReport)
             reports[SENSOR_ID] = msg
@@ -529,7 +531,7 @@ def fly_head_on(seed: int, params: SensorParams, *, k_sigma: float) -> Encounter
             policy=policy,
         )
         suppressed += table.suppressed
-        memory, dec = fleet_step(memory, snap, PARAMS)
+        memory, dec = fleet_step(memory, snap, params)
         rel.append(own_pos - (intruder_pos0 + intruder_vel * k * DT_S))
         own_pos = own_pos + own_vel * DT_S
         step_vel = own_vel
@@ -578,13 +580,36 @@ def test_closed_loop_widening_is_what_keeps_separation_against_a_noisy_track() -
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="core, not the track path: inside the widened R the estimate is a violation (no "
-    "command); conflict flickers with the noise and resets the latched sense; the slowed "
-    "own-ship loses its cone. Seed 2 misses by 21 m; 5 of 40 seeds lose separation.",
-)
 def test_closed_loop_realistic_track_keeps_separation_in_every_encounter() -> None:
-    """The goal: separation kept against a noisy, late intruder in every one of the encounters."""
+    """Separation kept against a noisy, late intruder in every one of the encounters.
+
+    The core's safeguards for uncertain tracks (``swarm_ca.core.fleet`` rules 8-10) are what
+    does it: without them seed 2 loses separation (below).
+    """
     runs = [fly_head_on(s, REALISTIC, k_sigma=2.0) for s in SEEDS]
     assert not any(e.separation_lost for e in runs), [round(e.min_horizontal_m, 1) for e in runs]
+    assert min(e.min_horizontal_m for e in runs) > R0_M
+
+
+WITHOUT_SAFEGUARDS = replace(
+    PARAMS, escape_rule=False, latch_hold_margin=None, path_speed_rule=False
+)
+
+
+def test_closed_loop_without_the_safeguards_seed_2_loses_separation() -> None:
+    """Without the safeguards (the thesis's behaviour) the same encounter loses separation.
+
+    Inside the widened volume nothing is commanded, every gap in the conflict re-chooses the
+    bound and the sense from noisy rates, and the own-ship slows down (figures over many seeds:
+    ``benchmarks/study_noisy_tracks.py``).
+    """
+    assert fly_head_on(2, REALISTIC, k_sigma=2.0, params=WITHOUT_SAFEGUARDS).separation_lost
+    assert not fly_head_on(2, REALISTIC, k_sigma=2.0).separation_lost
+
+
+@settings(max_examples=24, deadline=None, derandomize=True, database=None)
+@given(seed=st.integers(min_value=len(SEEDS), max_value=2**32 - 1))
+def test_closed_loop_realistic_track_keeps_separation_whatever_the_seed(seed: int) -> None:
+    """A seeded property over more sensor seeds (derandomized: the same seeds on every run)."""
+    e = fly_head_on(seed, REALISTIC, k_sigma=2.0)
+    assert not e.separation_lost, (seed, round(e.min_horizontal_m, 1), round(e.min_slant_m, 1))

@@ -1,0 +1,126 @@
+"""Safeguards of the production layer against uncertain, late tracks (local ENU, m, m/s, rad).
+
+Pure per-pair geometry and the range-opening manoeuvre that :mod:`swarm_ca.core.fleet` applies
+as its production rules 8-10 (the rules block lives there). Pair arrays have one row per
+own-ship/intruder pair; positions and velocities are ``ndarray of shape (P, 3)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
+
+
+def velocity_enu(speed_mps: FloatArray, course_rad: FloatArray, fpa_rad: FloatArray) -> FloatArray:
+    """ENU velocities (n, 3) of speeds, courses (counter-clockwise from east) and fpas (up)."""
+    cos_g = np.cos(fpa_rad)
+    return np.stack(
+        (
+            speed_mps * cos_g * np.cos(course_rad),
+            speed_mps * cos_g * np.sin(course_rad),
+            speed_mps * np.sin(fpa_rad),
+        ),
+        axis=1,
+    )
+
+
+def enters_cylinder(
+    rel_pos_m: FloatArray, rel_vel_mps: FloatArray, r_lat_m: FloatArray, vo_m: FloatArray
+) -> BoolArray:
+    """Per pair: a point at ``rel_pos`` moving at ``rel_vel`` is inside the cylinder now or later.
+
+    The cylinder is centred on the origin: horizontal radius ``r_lat``, half-height ``vo``
+    (open bounds, as the separation test). The point is inside at time t >= 0 when
+    ``|p_h + w_h t| < R`` (a quadratic in t) and ``|p_z + w_z t| < VO`` (linear in t) on a common
+    interval.
+
+    Parameters
+    ----------
+    rel_pos_m, rel_vel_mps : ndarray of shape (P, 3)
+    r_lat_m, vo_m : ndarray of shape (P,)
+
+    Returns
+    -------
+    ndarray of bool, shape (P,)
+    """
+    with np.errstate(all="ignore"):
+        p, w = rel_pos_m, rel_vel_mps
+        a = w[:, 0] ** 2 + w[:, 1] ** 2
+        b = 2.0 * (p[:, 0] * w[:, 0] + p[:, 1] * w[:, 1])
+        c = p[:, 0] ** 2 + p[:, 1] ** 2 - r_lat_m**2
+        disc = b * b - 4.0 * a * c
+        root = np.sqrt(np.maximum(disc, 0.0))
+        moving = a > 0.0
+        # Horizontal interval: between the roots while moving; always or never at rest.
+        h_lo = np.where(moving, (-b - root) / (2.0 * a), np.where(c < 0.0, -np.inf, np.inf))
+        h_hi = np.where(moving, (-b + root) / (2.0 * a), np.where(c < 0.0, np.inf, -np.inf))
+        h_lo = np.where(moving & (disc <= 0.0), np.inf, h_lo)
+        climbing = w[:, 2] != 0.0
+        t_a = (-vo_m - p[:, 2]) / w[:, 2]
+        t_b = (vo_m - p[:, 2]) / w[:, 2]
+        level_inside = np.abs(p[:, 2]) < vo_m
+        v_lo = np.where(climbing, np.minimum(t_a, t_b), np.where(level_inside, -np.inf, np.inf))
+        v_hi = np.where(climbing, np.maximum(t_a, t_b), np.where(level_inside, np.inf, -np.inf))
+        lo = np.maximum(np.maximum(h_lo, v_lo), 0.0)
+        hi = np.minimum(h_hi, v_hi)
+        return np.asarray(lo < hi, dtype=np.bool_)
+
+
+def depth_inside(rel_pos_m: FloatArray, r_lat_m: FloatArray, vo_m: FloatArray) -> FloatArray:
+    """Per pair: how deep the origin lies inside the cylinder about ``rel_pos`` (0 outside).
+
+    ``min(1 - r_h / R, 1 - |dz| / VO)``, clipped at 0: the fraction of the nearer face's
+    distance still to go.
+    """
+    rh = np.hypot(rel_pos_m[:, 0], rel_pos_m[:, 1])
+    depth = np.minimum(1.0 - rh / r_lat_m, 1.0 - np.abs(rel_pos_m[:, 2]) / vo_m)
+    return np.asarray(np.maximum(depth, 0.0), dtype=np.float64)
+
+
+def escape_rates(
+    rel_pos_m: FloatArray,
+    course_rad: FloatArray,
+    fpa_rad: FloatArray,
+    sense: IntArray,
+    *,
+    fpa_target_rad: float,
+    time_constant_s: float,
+) -> tuple[FloatArray, FloatArray, IntArray]:
+    """The range-opening manoeuvre of own-ships inside an intruder's protected volume.
+
+    Horizontally the course turns toward the bearing away from the intruder (the direction of
+    own velocity that opens the horizontal range fastest); vertically the flight-path angle goes
+    to ``sense * fpa_target`` and never against the sense. Both are proportional commands that
+    reach their target in ``time_constant_s``; the command limits then saturate them.
+
+    Parameters
+    ----------
+    rel_pos_m : ndarray of shape (k, 3)
+        Intruder minus own-ship position.
+    course_rad, fpa_rad : ndarray of shape (k,)
+        Own course (counter-clockwise from east) and flight-path angle.
+    sense : ndarray of int, shape (k,)
+        Latched vertical sense (+1 climb, -1 descend, 0 none). Without one the own-ship moves
+        away from the intruder vertically, and climbs when level with it.
+    fpa_target_rad : float
+    time_constant_s : float
+
+    Returns
+    -------
+    (course_rate_radps, fpa_rate_radps, sense)
+        Commands and the vertical sense flown.
+    """
+    dx, dy, dz = rel_pos_m[:, 0], rel_pos_m[:, 1], rel_pos_m[:, 2]
+    rh = np.hypot(dx, dy)
+    away = np.arctan2(-dy, -dx)
+    delta = np.remainder(away - course_rad + np.pi, 2.0 * np.pi) - np.pi
+    # Straight above or below: no horizontal direction opens the range.
+    course_rate = np.where(rh > 0.0, delta / time_constant_s, 0.0)
+    flown = np.where(sense != 0, sense, np.where(dz > 0.0, -1, 1)).astype(np.int64)
+    gap = np.maximum(fpa_target_rad - flown * fpa_rad, 0.0)
+    fpa_rate = flown * gap / time_constant_s
+    return course_rate, fpa_rate, flown

@@ -1,0 +1,371 @@
+"""The production layer's safeguards for uncertain tracks: swarm_ca.core.fleet rules 8-10.
+
+Frames as in the core: x east, y north, z up; courses counter-clockwise from east; SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from swarm_ca.core import (
+    AircraftMemory,
+    AvoidanceFlags,
+    AvoidanceParams,
+    FleetDecision,
+    FleetMemory,
+    Snapshot,
+    Traffic,
+    decide_own,
+    fleet_step,
+)
+from swarm_ca.core.safeguards import depth_inside, enters_cylinder, escape_rates
+
+DEFAULT = AvoidanceParams()
+NORTH = math.pi / 2
+SOUTH = -math.pi / 2
+
+
+def _one(
+    rel_pos: tuple[float, float, float], rel_vel: tuple[float, float, float], r: float, vo: float
+) -> bool:
+    got = enters_cylinder(np.array([rel_pos]), np.array([rel_vel]), np.array([r]), np.array([vo]))
+    return bool(got[0])
+
+
+# ------------------------------------------------------------------- the cylinder predicate
+@pytest.mark.parametrize(
+    ("rel_pos", "rel_vel", "expected"),
+    [
+        ((0.0, 100.0, 0.0), (0.0, -10.0, 0.0), True),  # straight at it
+        ((29.0, 100.0, 0.0), (0.0, -10.0, 0.0), True),  # passes 29 m beside
+        ((31.0, 100.0, 0.0), (0.0, -10.0, 0.0), False),  # passes 31 m beside
+        ((0.0, 100.0, 0.0), (0.0, 10.0, 0.0), False),  # receding
+        ((0.0, 100.0, 12.0), (0.0, -10.0, 0.0), False),  # 12 m above: clear vertically
+        ((0.0, 100.0, 12.0), (0.0, -10.0, -2.0), True),  # descends into the band in time
+        ((0.0, 100.0, 30.0), (0.0, -10.0, -1.0), False),  # ... too late: past before it dips in
+        ((5.0, 5.0, 5.0), (0.0, 0.0, 0.0), True),  # inside, at rest
+        ((50.0, 0.0, 0.0), (0.0, 0.0, 0.0), False),  # outside, at rest
+        ((5.0, 0.0, 0.0), (100.0, 0.0, 0.0), True),  # inside now, leaving
+        ((0.0, 0.0, 50.0), (0.0, 0.0, -5.0), True),  # straight down onto it
+    ],
+)
+def test_enters_cylinder_hand_computed(
+    rel_pos: tuple[float, float, float], rel_vel: tuple[float, float, float], expected: bool
+) -> None:
+    assert _one(rel_pos, rel_vel, 30.0, 10.0) == expected
+
+
+def _sampled(p: np.ndarray, w: np.ndarray, r: float, vo: float, t_max: float) -> tuple[bool, float]:
+    """Brute force: inside at some sampled t in [0, t_max]; and the smallest margin seen."""
+    t = np.linspace(0.0, t_max, 20001)
+    q = p[None, :] + t[:, None] * w[None, :]
+    margin = np.minimum(r - np.hypot(q[:, 0], q[:, 1]), vo - np.abs(q[:, 2]))
+    return bool(np.any(margin > 0.0)), float(np.max(margin))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    p=st.tuples(*(st.floats(-300.0, 300.0) for _ in range(2)), st.floats(-60.0, 60.0)),
+    w=st.tuples(*(st.floats(-30.0, 30.0) for _ in range(2)), st.floats(-6.0, 6.0)),
+)
+def test_enters_cylinder_agrees_with_sampled_trajectories(
+    p: tuple[float, float, float], w: tuple[float, float, float]
+) -> None:
+    pa, wa = np.array(p), np.array(w)
+    # Long enough to see every crossing of these boxes; away from grazing contacts.
+    inside, margin = _sampled(pa, wa, 30.0, 10.0, 200.0)
+    assume(abs(margin) > 0.05)
+    assert _one(p, w, 30.0, 10.0) == inside
+
+
+def test_depth_inside() -> None:
+    rel = np.array([[0.0, 0.0, 0.0], [15.0, 0.0, 0.0], [0.0, 0.0, 8.0], [40.0, 0.0, 0.0]])
+    got = depth_inside(rel, np.full(4, 30.0), np.full(4, 10.0))
+    np.testing.assert_allclose(got, [1.0, 0.5, 0.2, 0.0])
+
+
+# --------------------------------------------------------------------- the escape manoeuvre
+def _escape(
+    rel: tuple[float, float, float], course: float, fpa: float = 0.0, sense: int = 0
+) -> tuple[float, float, int]:
+    c, f, s = escape_rates(
+        np.array([rel]),
+        np.array([course]),
+        np.array([fpa]),
+        np.array([sense]),
+        fpa_target_rad=0.35,
+        time_constant_s=1.0,
+    )
+    return float(c[0]), float(f[0]), int(s[0])
+
+
+@pytest.mark.parametrize(
+    ("rel", "turn"),
+    [
+        ((20.0, 20.0, 0.0), 1),  # ahead on the right: turn left (counter-clockwise)
+        ((-20.0, 20.0, 0.0), -1),  # ahead on the left: turn right
+        ((20.0, -20.0, 0.0), 1),  # behind on the right: turn left
+        ((0.0, -20.0, 0.0), 0),  # dead astern: already flying away
+    ],
+)
+def test_escape_turns_away_from_the_intruder(rel: tuple[float, float, float], turn: int) -> None:
+    course_rate, _, _ = _escape(rel, NORTH)
+    assert (course_rate > 1e-12) - (course_rate < -1e-12) == turn
+
+
+def test_escape_turn_reaches_the_away_bearing_in_one_time_constant() -> None:
+    # Intruder due east of an own-ship flying north: the away bearing (west) is 90 deg left.
+    course_rate, _, _ = _escape((20.0, 0.0, 0.0), NORTH)
+    assert course_rate == pytest.approx(math.pi / 2)
+
+
+@pytest.mark.parametrize(
+    ("dz", "sense", "flown"),
+    [(5.0, 0, -1), (-5.0, 0, 1), (0.0, 0, 1), (5.0, 1, 1), (-5.0, -1, -1)],
+)
+def test_escape_flies_the_latched_sense_else_away_vertically(
+    dz: float, sense: int, flown: int
+) -> None:
+    _, fpa_rate, s = _escape((10.0, 10.0, dz), NORTH, sense=sense)
+    assert s == flown
+    assert fpa_rate == pytest.approx(flown * 0.35)
+
+
+def test_escape_never_pitches_against_its_sense() -> None:
+    # Already climbing steeper than the target: no command (not a push back down).
+    _, fpa_rate, _ = _escape((10.0, 10.0, 0.0), NORTH, fpa=0.5, sense=1)
+    assert fpa_rate == 0.0
+    _, fpa_rate, _ = _escape((10.0, 10.0, 0.0), NORTH, fpa=0.2, sense=-1)
+    assert fpa_rate == pytest.approx(-0.55)
+
+
+def test_escape_straight_below_does_not_turn() -> None:
+    course_rate, _, _ = _escape((0.0, 0.0, -5.0), NORTH)
+    assert course_rate == 0.0
+
+
+# ------------------------------------------------------------------------ rule 8, the fleet
+def _own(speed_mps: float = 14.0, course_rad: float = NORTH) -> Traffic:
+    return Traffic.create([1], [[0.0, 0.0, 50.0]], [speed_mps], [course_rad])
+
+
+def _track(
+    pos: tuple[float, float, float], speed_mps: float, course_rad: float, r: float, vo: float
+) -> Traffic:
+    return Traffic.create([4], [pos], [speed_mps], [course_rad], r_lat_m=[r], vo_m=[vo])
+
+
+def _step(
+    snap: Snapshot, params: AvoidanceParams = DEFAULT, flags: AvoidanceFlags | None = None
+) -> FleetDecision:
+    memory = FleetMemory.empty()
+    if flags is not None:
+        memory = FleetMemory(
+            snap.aircraft.ids,
+            np.array([[getattr(flags, f) for f in AvoidanceFlags.__dataclass_fields__]]),
+            np.full((1, 3), np.nan),
+        )
+    _, fd = fleet_step(memory, snap, params)
+    assert fd.degenerate == 0
+    # The decentralised step agrees (its own flags given, no neighbours).
+    _, own = decide_own(
+        AircraftMemory() if flags is None else AircraftMemory(flags),
+        snap,
+        1,
+        neighbours={},
+        params=params,
+    )
+    assert own == fd.for_vehicle(1)
+    return fd
+
+
+def test_inside_a_widened_volume_the_own_ship_escapes() -> None:
+    # An uncertain track (R 40 m, VO 26 m) 30 m to the east and 20 m ahead, head-on: the
+    # estimate is inside the widened volume. The thesis commands nothing; rule 8 turns away
+    # (left, to the west), climbs (the track is level: climb) and holds the speed.
+    snap = Snapshot(_own(), _track((30.0, 20.0, 50.0), 14.0, SOUTH, 40.0, 26.0))
+    d = _step(snap).for_vehicle(1)
+    assert d.violation
+    assert d.in_conflict
+    assert d.conflict_track_ids == (4,)
+    lim = DEFAULT.limits
+    assert lim is not None
+    assert d.course_rate_radps == pytest.approx(lim.turn_rate_max_radps)
+    assert d.fpa_rate_radps == pytest.approx(lim.fpa_rate_max_radps)
+    assert d.accel_mps2 == 0.0
+    assert d.flags.sense == 1
+    assert d.speed_cmd_mps == 14.0
+    off = _step(snap, replace(DEFAULT, escape_rule=False)).for_vehicle(1)
+    assert off.violation
+    assert not off.in_conflict
+    assert (off.course_rate_radps, off.fpa_rate_radps, off.accel_mps2) == (0.0, 0.0, 0.0)
+
+
+def test_escape_flies_the_latched_sense() -> None:
+    # The same, with a descent latched earlier in the encounter: it keeps descending.
+    snap = Snapshot(_own(), _track((30.0, 20.0, 50.0), 14.0, SOUTH, 40.0, 26.0))
+    d = _step(snap, flags=AvoidanceFlags(0, 1, 1, 1, 2, -1)).for_vehicle(1)
+    assert d.in_conflict
+    assert d.flags.sense == -1
+    assert d.fpa_rate_radps < 0.0
+
+
+@pytest.mark.parametrize("offset_m", [0.0, 10.0])
+def test_a_collision_course_no_heading_escapes_is_still_a_conflict(offset_m: float) -> None:
+    # 6.5 m/s against a 14 m/s track head-on at 58 m (R 40 m, VO 26 m): every heading collides
+    # (the cone is the full circle in both planes, K7), so the thesis has no bound to steer on
+    # and reads "clear". Rule 8 flies the escape instead.
+    snap = Snapshot(_own(6.5), _track((offset_m, 58.0, 50.0), 14.0, SOUTH, 40.0, 26.0))
+    off = _step(snap, replace(DEFAULT, escape_rule=False)).for_vehicle(1)
+    assert not off.in_conflict
+    assert not off.violation
+    d = _step(snap).for_vehicle(1)
+    assert d.in_conflict
+    assert not d.violation
+    assert d.conflict_track_ids == (4,)
+    assert d.fpa_rate_radps > 0.0
+    assert d.course_rate_radps != 0.0
+    if offset_m > 0.0:
+        # The track is ahead on the right: turn left.
+        assert d.course_rate_radps > 0.0
+
+
+def test_escape_is_off_in_options_off() -> None:
+    snap = Snapshot(_own(), _track((30.0, 20.0, 50.0), 14.0, SOUTH, 40.0, 26.0))
+    _, fd = fleet_step(FleetMemory.empty(), snap, AvoidanceParams.options_off())
+    assert fd.violation[0]
+    assert not fd.in_conflict[0]
+
+
+# ------------------------------------------------------------------------ rule 9, the fleet
+LATCHED = AvoidanceFlags(violation=0, evasion_h=1, evasion_v=1, bound_h=1, bound_v=2, sense=1)
+
+
+@pytest.mark.parametrize(
+    ("lateral_m", "held"),
+    [
+        (45.0, True),  # clear of R = 30 m, but within (1 + 1.0) R: the encounter goes on
+        (55.0, True),
+        (65.0, False),  # beyond 2 R: over
+    ],
+)
+def test_latched_choices_outlast_a_gap_while_the_intruder_threatens(
+    lateral_m: float, held: bool
+) -> None:
+    # A track passing lateral_m to the east, head-on: the heading is outside its cone (clear).
+    snap = Snapshot(_own(), _track((lateral_m, 150.0, 50.0), 14.0, SOUTH, 30.0, 10.0))
+    d = _step(snap, flags=LATCHED).for_vehicle(1)
+    assert not d.in_conflict
+    want = (0, 0, 0, 1, 2, 1) if held else (0, 0, 0, 0, 0, 0)
+    assert tuple(getattr(d.flags, f) for f in AvoidanceFlags.__dataclass_fields__) == want
+    assert (d.course_rate_radps, d.fpa_rate_radps, d.accel_mps2) == (0.0, 0.0, 0.0)
+    off = _step(snap, replace(DEFAULT, latch_hold_margin=None), flags=LATCHED).for_vehicle(1)
+    assert off.flags == AvoidanceFlags()
+
+
+def test_a_passed_intruder_releases_the_latch() -> None:
+    # The same track 45 m to the east but behind the own-ship and receding: over.
+    snap = Snapshot(_own(), _track((45.0, -150.0, 50.0), 14.0, SOUTH, 30.0, 10.0))
+    assert _step(snap, flags=LATCHED).for_vehicle(1).flags == AvoidanceFlags()
+
+
+def test_the_vertical_separation_built_does_not_release_the_latch() -> None:
+    # The track is on a collision course horizontally but already 30 m below: clear, and held.
+    snap = Snapshot(_own(), _track((10.0, 150.0, 20.0), 14.0, SOUTH, 30.0, 10.0))
+    d = _step(snap, flags=LATCHED).for_vehicle(1)
+    assert not d.in_conflict
+    assert (d.flags.bound_h, d.flags.bound_v, d.flags.sense) == (1, 2, 1)
+
+
+def test_a_track_that_drops_out_does_not_release_the_latch() -> None:
+    # Nothing in sight (a missed scan): no evidence that the encounter is over.
+    snap = Snapshot.of(_own())
+    d = _step(snap, flags=LATCHED).for_vehicle(1)
+    assert (d.flags.bound_h, d.flags.bound_v, d.flags.sense) == (1, 2, 1)
+    off = _step(snap, replace(DEFAULT, latch_hold_margin=None), flags=LATCHED).for_vehicle(1)
+    assert off.flags == AvoidanceFlags()
+
+
+def test_a_held_bound_is_used_when_the_conflict_resumes() -> None:
+    # Back in conflict (the track now 10 m to the east): the held bounds and sense are the ones
+    # flown, whatever the table would choose afresh.
+    snap = Snapshot(_own(), _track((10.0, 150.0, 50.0), 14.0, SOUTH, 30.0, 10.0))
+    fresh = _step(snap).for_vehicle(1)
+    for flags in (
+        AvoidanceFlags(0, 0, 0, 1, 2, 1),
+        AvoidanceFlags(0, 0, 0, 2, 1, -1),
+    ):
+        d = _step(snap, flags=flags).for_vehicle(1)
+        assert d.in_conflict
+        assert (d.flags.bound_h, d.flags.bound_v, d.flags.sense) == (
+            flags.bound_h,
+            flags.bound_v,
+            flags.sense,
+        )
+    assert fresh.in_conflict
+
+
+# ----------------------------------------------------------------------- rule 10, the fleet
+def test_no_slowdown_against_an_intruder_whose_path_crosses_the_own_position() -> None:
+    # Head-on: the track flies through where the own-ship is; slowing would only make the cone
+    # the full circle sooner.
+    snap = Snapshot(_own(), _track((0.0, 200.0, 50.0), 14.0, SOUTH, 30.0, 10.0))
+    off = _step(snap, replace(DEFAULT, path_speed_rule=False)).for_vehicle(1)
+    assert off.in_conflict
+    assert off.accel_mps2 < 0.0
+    d = _step(snap).for_vehicle(1)
+    assert d.in_conflict
+    assert d.accel_mps2 == 0.0
+    assert d.course_rate_radps == off.course_rate_radps
+    assert d.speed_cmd_mps == 14.0
+
+
+def test_slowing_to_let_a_crossing_intruder_pass_ahead_is_kept() -> None:
+    # A track crossing ahead from the right (200 m at 45 deg, flying west): its path passes
+    # 141 m north of the own-ship, so slowing down is a legitimate resolution.
+    a = math.radians(45.0)
+    snap = Snapshot(
+        _own(), _track((200.0 * math.cos(a), 200.0 * math.sin(a), 50.0), 14.0, math.pi, 30.0, 10.0)
+    )
+    off = _step(snap, replace(DEFAULT, path_speed_rule=False)).for_vehicle(1)
+    d = _step(snap).for_vehicle(1)
+    assert d.in_conflict
+    assert d.accel_mps2 < 0.0
+    assert d.accel_mps2 == off.accel_mps2
+
+
+# ---------------------------------------------------------------------------- parameters
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"escape_rule": 1},
+        {"path_speed_rule": "yes"},
+        {"escape_fpa_rad": 0.0},
+        {"escape_fpa_rad": 1.3},  # above max_abs_fpa_rad
+        {"latch_hold_margin": -0.1},
+        {"latch_hold_margin": True},
+        {"latch_hold_margin": math.inf},
+    ],
+    ids=str,
+)
+def test_safeguard_parameters_reject_bad_values(kw: dict[str, object]) -> None:
+    with pytest.raises(ValueError):  # noqa: PT011
+        AvoidanceParams(**kw)  # type: ignore[arg-type]
+
+
+def test_safeguard_parameters_from_a_table() -> None:
+    p = AvoidanceParams.from_mapping(
+        {"escape_rule": False, "latch_hold_margin": False, "path_speed_rule": False}
+    )
+    assert (p.escape_rule, p.latch_hold_margin, p.path_speed_rule) == (False, None, False)
+    assert AvoidanceParams.from_mapping({"latch_hold_margin": 0.5}).latch_hold_margin == 0.5
+    with pytest.raises(ValueError):  # noqa: PT011
+        AvoidanceParams.from_mapping({"escape_rule": 1})
+    off = AvoidanceParams.options_off()
+    assert (off.escape_rule, off.latch_hold_margin, off.path_speed_rule) == (False, None, False)
