@@ -281,6 +281,9 @@ class LoopResult:
     overruns: int = 0
     published: int = 0
     delivered: int = 0
+    aircraft_heard: int = 0
+    fewest_per_aircraft: int = 0
+    most_per_aircraft: int = 0
     short_ticks: int = 0
     """Measured ticks that commanded fewer than N aircraft (should stay 0)."""
 
@@ -291,11 +294,21 @@ class CommandCounter:
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self.received = 0
+        self.per_key: dict[str, int] = {}
 
     def put(self, key: str, payload: bytes, *, recv_ns: int) -> None:
         """Count one sample (a Zenoh thread)."""
         with self._lock:
             self.received += 1
+            self.per_key[key] = self.per_key.get(key, 0) + 1
+
+    def take(self) -> tuple[int, int, int, int]:
+        """Total so far; since the last take: keys heard, fewest and most samples of one key."""
+        with self._lock:
+            counts = list(self.per_key.values()) or [0]
+            keys = len(self.per_key)
+            self.per_key = {}
+            return self.received, keys, min(counts), max(counts)
 
 
 class Sink:
@@ -304,12 +317,14 @@ class Sink:
     def __init__(self, process: subprocess.Popen[str]) -> None:
         self.process = process
 
-    def count(self) -> int:
-        """Commands the subscriber has received so far."""
+    def count(self) -> tuple[int, int, int, int]:
+        """Commands received so far; since last asked: aircraft heard, fewest and most of one."""
         assert self.process.stdin is not None
         self.process.stdin.write("count\n")
         self.process.stdin.flush()
-        return int(read_line(self.process, 10.0, "the subscriber process"))
+        fields = read_line(self.process, 10.0, "the subscriber process").split()
+        total, keys, fewest, most = (int(f) for f in fields)
+        return total, keys, fewest, most
 
 
 async def run_n(
@@ -327,7 +342,7 @@ async def run_n(
     capture: Capture = shell.capture
     dmax_m = config.avoidance.dmax_m
     result = LoopResult(n)
-    before = sink.count() if sink is not None else 0
+    before = sink.count()[0] if sink is not None else 0
     recorded: list[tuple[FleetMemory, Snapshot, AvoidanceParams]] = []
     next_s = time.monotonic()
     with marked_tick_module(marks):
@@ -375,7 +390,10 @@ async def run_n(
                 result.short_ticks += 1
     if sink is not None:
         await asyncio.sleep(0.5)
-        result.delivered = sink.count() - before
+        total, result.aircraft_heard, result.fewest_per_aircraft, result.most_per_aircraft = (
+            sink.count()
+        )
+        result.delivered = total - before
     # Same-run baseline: fleet_step alone on the same snapshots, the bus idle.
     for memory, snapshot, params in recorded:
         started = time.perf_counter()
@@ -449,7 +467,7 @@ async def run_sink(args: argparse.Namespace) -> int:
             line = await asyncio.to_thread(sys.stdin.readline)
             if not line:
                 return 0
-            print(counter.received, flush=True)
+            print(*counter.take(), flush=True)
     finally:
         await bus.close()
 
@@ -640,7 +658,10 @@ def report_loops(results: list[LoopResult], args: argparse.Namespace) -> None:
             target = "(set at N = 1000)"
         expected = r.n * (args.warmup + args.ticks)
         delivered = (
-            "(no subscriber)" if args.no_sink else f"{r.delivered}/{expected} of {r.published}"
+            "(no subscriber)"
+            if args.no_sink
+            else f"{r.delivered}/{expected} of {r.published}; {r.aircraft_heard} aircraft heard, "
+            f"{r.fewest_per_aircraft}-{r.most_per_aircraft} of {args.warmup + args.ticks} each"
         )
         short = f"; {r.short_ticks} ticks commanded < N" if r.short_ticks else ""
         print(
