@@ -225,7 +225,10 @@ class ZenohBus:
         self._loop = loop
         self._clock_ns = clock_ns
         self._closed = False
-        self._publishers: dict[str, zenoh.Publisher] = {}
+        # One declared publisher per stream, found by (category, entity id): a ground station
+        # publishes a command per aircraft every tick, and building and validating each key
+        # string again cost more than the put (benchmarks/bench_gcs.py).
+        self._publishers: dict[tuple[Category, int], zenoh.Publisher] = {}
         self._subscribers: list[zenoh.Subscriber[None]] = []
         self._tokens: list[zenoh.LivelinessToken] = []
         self._presence = _PresenceView()
@@ -284,9 +287,9 @@ class ZenohBus:
     def publish(self, payload: bytes, *, category: Category, entity_id: int) -> None:
         """Publish on ``swarm/{fleet}/{category}/{entity_id}`` with the category's QoS."""
         self._check_open()
-        key = data_key(self._fleet, category, entity_id)
-        publisher = self._publishers.get(key)
+        publisher = self._publishers.get((category, entity_id))
         if publisher is None:
+            key = data_key(self._fleet, category, entity_id)  # validates category and id
             qos = QOS[category]
             publisher = self._session.declare_publisher(
                 key,
@@ -294,7 +297,7 @@ class ZenohBus:
                 priority=qos.priority,
                 express=qos.express,
             )
-            self._publishers[key] = publisher
+            self._publishers[(category, entity_id)] = publisher
         publisher.put(payload)
 
     def subscribe(self, sink: Sink, *, category: Category, entity_id: int | None = None) -> None:
