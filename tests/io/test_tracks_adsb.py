@@ -183,8 +183,14 @@ def test_altitude_datum_per_altitude_type() -> None:
     assert pressure_hae.alt_msl_m == pytest.approx(650.0)
 
 
-def test_the_autopilot_links_report_gives_the_same_track() -> None:
-    data = adsb_bytes(heading_cdeg=23_456, hor_velocity_cms=3_210, tslc_s=2)
+@pytest.mark.parametrize(
+    "altitude_type", [M.ADSB_ALTITUDE_TYPE_GEOMETRIC, M.ADSB_ALTITUDE_TYPE_PRESSURE_QNH]
+)
+def test_the_autopilot_links_report_gives_the_same_track(altitude_type: int) -> None:
+    # The link keeps the altitude type: a pressure altitude keeps its own vertical uncertainty.
+    data = adsb_bytes(
+        heading_cdeg=23_456, hor_velocity_cms=3_210, tslc_s=2, altitude_type=altitude_type
+    )
     parser = M.MAVLink(None)
     (msg,) = parser.parse_buffer(data)
     session = VehicleSession(system_id=1, vehicle_id=1, own_system_id=245)
@@ -197,6 +203,8 @@ def test_the_autopilot_links_report_gives_the_same_track() -> None:
         (from_bytes.lat_deg, from_bytes.lon_deg, from_bytes.alt_msl_m)
     )
     assert from_link.t_valid_ns == from_bytes.t_valid_ns
+    assert report.altitude_type == altitude_type
+    assert from_link.pos_sigma_v_m == from_bytes.pos_sigma_v_m
 
 
 @given(

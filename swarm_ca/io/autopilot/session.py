@@ -303,6 +303,7 @@ class VehicleSession:
             lat_deg=lat,
             lon_deg=lon,
             alt_m=msg.altitude * 1e-3,
+            altitude_type=int(msg.altitude_type),
             heading_deg=msg.heading * 0.01,
             hor_speed_mps=msg.hor_velocity * 0.01,
             ver_speed_mps=msg.ver_velocity * 0.01,

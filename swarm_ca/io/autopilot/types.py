@@ -96,6 +96,8 @@ class AdsbReport:
     lat_deg: float
     lon_deg: float
     alt_m: float
+    altitude_type: int
+    """ADSB_VEHICLE's ``altitude_type``: 0 pressure (QNH), 1 geometric (GNSS)."""
     heading_deg: float
     hor_speed_mps: float
     ver_speed_mps: float

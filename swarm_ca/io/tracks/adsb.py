@@ -155,19 +155,13 @@ def adsb_from_mavlink(msg: Any) -> AdsbVehicle:
     )
 
 
-def adsb_from_report(
-    report: AdsbReport, *, altitude_type: int = ALTITUDE_TYPE_GEOMETRIC
-) -> AdsbVehicle:
-    """The :class:`AdsbVehicle` of the autopilot link's ``AdsbReport``.
-
-    The link's report does not keep ADSB_VEHICLE's ``altitude_type``; pass the one the receiver
-    sends (geometric by default, as ArduPilot's uAvionix driver does).
-    """
+def adsb_from_report(report: AdsbReport) -> AdsbVehicle:
+    """The :class:`AdsbVehicle` of the autopilot link's ``AdsbReport`` (the same fields)."""
     return AdsbVehicle(
         icao_address=report.icao_address,
         lat_deg=report.lat_deg,
         lon_deg=report.lon_deg,
-        altitude_type=altitude_type,
+        altitude_type=report.altitude_type,
         alt_m=report.alt_m,
         heading_deg=report.heading_deg,
         hor_speed_mps=report.hor_speed_mps,
