@@ -128,10 +128,16 @@ def coordinate_vertical(
     # A latched aircraft flies its latched sense (rule 5).
     flip_to_latch = (latched != 0) & (np.sign(cmd) != 0) & (np.sign(cmd) != latched)
     cmd = np.where(flip_to_latch, -cmd, cmd)
-    for group in np.unique(label[label >= 0]).tolist():
-        members = np.flatnonzero(label == group)
-        # Rule 3: latched first (production), each part by id; the thesis latches nothing.
-        members = members[np.lexsort((order_key[members], latched[members] == 0))].tolist()
+    # Every group's members in one sort: by group, then (rule 3) latched first (production),
+    # each part by id; the thesis latches nothing.
+    grouped = np.flatnonzero(label >= 0)
+    grouped = grouped[
+        np.lexsort((order_key[grouped], latched[grouped] == 0, label[grouped]))
+    ].tolist()
+    group_of = label[grouped].tolist()
+    bounds = [k for k in range(1, len(grouped)) if group_of[k] != group_of[k - 1]]
+    for lo, hi in zip([0, *bounds], [*bounds, len(grouped)], strict=True):
+        members = grouped[lo:hi]
         for a, primary in enumerate(members[:-1]):
             for other in members[a + 1 :]:
                 if sense[other] == sense[primary] and latched[other] == 0:

@@ -15,6 +15,11 @@ IntArray = NDArray[np.int64]
 
 
 _BRUTE_FORCE_PAIRS = 4096
+_DENSE_CELLS_PER_POINT = 16
+"""Up to this many grid cells per point, cells are looked up in a table, else searched."""
+# The 3 x 3 cells around a query cell, in the order the candidates are generated.
+_DX = np.repeat(np.arange(-1, 2), 3)[None, :]
+_DY = np.tile(np.arange(-1, 2), 3)[None, :]
 
 
 def pairs_within(
@@ -50,29 +55,33 @@ def pairs_within(
     ct = np.floor(target_pos_m[:, :2] / radius_m).astype(np.int64)
     lo = np.minimum(cq.min(axis=0), ct.min(axis=0)) - 1
     hi = np.maximum(cq.max(axis=0), ct.max(axis=0)) + 1
-    width = hi[1] - lo[1] + 1
+    width = int(hi[1] - lo[1] + 1)
+    n_cells = int(hi[0] - lo[0] + 1) * width
     key_t = (ct[:, 0] - lo[0]) * width + (ct[:, 1] - lo[1])
     order = np.argsort(key_t, kind="stable")
-    sorted_keys = key_t[order]
-    offsets = np.array([(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)], dtype=np.int64)
-    cells = cq[:, None, :] + offsets[None, :, :]
-    keys = ((cells[..., 0] - lo[0]) * width + (cells[..., 1] - lo[1])).reshape(-1)
-    start = np.searchsorted(sorted_keys, keys, side="left")
-    stop = np.searchsorted(sorted_keys, keys, side="right")
-    counts = stop - start
+    keys = ((cq[:, 0:1] - lo[0] + _DX) * width + (cq[:, 1:2] - lo[1] + _DY)).reshape(-1)
+    if n_cells <= _DENSE_CELLS_PER_POINT * (m + n):
+        # A dense table of the cells: where each cell's targets start in ``order``, and how many.
+        per_cell = np.bincount(key_t, minlength=n_cells)
+        cell_start = np.cumsum(per_cell) - per_cell
+        start = cell_start[keys]
+        counts = per_cell[keys]
+    else:  # widely spread points: binary search in the sorted cell keys
+        sorted_keys = key_t[order]
+        start = np.searchsorted(sorted_keys, keys, side="left")
+        counts = np.searchsorted(sorted_keys, keys, side="right") - start
     total = int(counts.sum())
     if total == 0:
         empty = np.zeros(0, dtype=np.int64)
         return empty, empty
-    query = np.repeat(np.arange(m * 9) // 9, counts)
+    query = np.repeat(np.arange(m), counts.reshape(m, 9).sum(axis=1))
     first = np.repeat(start - (np.cumsum(counts) - counts), counts)
-    target = order[first + np.arange(total)]
-    d2 = np.zeros(total)
-    for axis in range(3):
-        d = target_pos_m[:, axis][target] - query_pos_m[:, axis][query]
-        d2 += d * d
+    target = np.take(order, first + np.arange(total))
+    d = np.take(target_pos_m, target, axis=0) - np.take(query_pos_m, query, axis=0)
+    # Slant range squared, summed in axis order: (dx^2 + dy^2) + dz^2.
+    d2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
     near = d2 <= radius_m * radius_m
     # Sort by (query, target) on one integer key: cheaper than a lexicographic sort.
-    key = query[near].astype(np.int64) * n + target[near]
+    key = (query * n + target)[near]
     key.sort()
     return key // n, key % n

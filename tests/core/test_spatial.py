@@ -7,6 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from swarm_ca.core import spatial
 from swarm_ca.core.spatial import pairs_within
 
 PROPERTY = settings(max_examples=80, deadline=None)
@@ -82,6 +83,20 @@ def test_large_random_sets(seed: int, m: int, n: int, radius: float, spread: flo
         )
     )
     check(query, target, radius)
+
+
+@pytest.mark.parametrize("cells_per_point", [0, 16])
+def test_the_cell_table_and_the_binary_search_find_the_same_pairs(
+    monkeypatch: pytest.MonkeyPatch, cells_per_point: int
+) -> None:
+    # 0: every grid is searched; 16 (the default): the compact grids use the table.
+    monkeypatch.setattr(spatial, "_DENSE_CELLS_PER_POINT", cells_per_point)
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        for spread, radius in ((100.0, 7.0), (3000.0, 600.0), (1e4, 7.0)):
+            query = rng.uniform(-spread, spread, (90, 3)) * np.array([1.0, 1.0, 0.05])
+            target = np.concatenate((query[:30] + rng.normal(0.0, radius, (30, 3)), query[:60]))
+            check(query, target, radius)
 
 
 @pytest.mark.parametrize("radius", [1.0, 9.5, 10.0, 25.0])
