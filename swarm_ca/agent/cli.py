@@ -14,6 +14,7 @@ from swarm_ca.agent.config import AgentConfig, ConfigError, config_from_mapping,
 from swarm_ca.agent.shell import run_agent
 from swarm_ca.io.autopilot import LinkError
 from swarm_ca.io.bus import BusOpenError
+from swarm_ca.io.shell_config import add_bus_options, bus_table, origin_option
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -31,13 +32,7 @@ def _parser() -> argparse.ArgumentParser:
         "tcp:127.0.0.1:5760, /dev/ttyACM0,115200, mavsdk+udpin://127.0.0.1:14540",
     )
     p.add_argument("--system-id", type=int, help="MAVLink system id on a shared link")
-    p.add_argument(
-        "--connect",
-        action="append",
-        help="Zenoh endpoint to connect to (repeatable), e.g. tcp/127.0.0.1:7447",
-    )
-    p.add_argument("--zenoh-config", type=Path, help="Zenoh JSON5 configuration file")
-    p.add_argument("--zenoh-mode", choices=("peer", "client"), help="Zenoh mode (default client)")
+    add_bus_options(p)
     p.add_argument("--rate-hz", type=float, help="decision rate (default 10)")
     p.add_argument("--origin", help="local frame origin LAT,LON[,ALT_M]")
     p.add_argument("--log", type=Path, help="write a tick log for `swarm-ca replay`")
@@ -60,20 +55,10 @@ def build_config(a: argparse.Namespace) -> AgentConfig:
     if a.log is not None:
         data["log"] = str(a.log)
     if a.origin is not None:
-        try:
-            data["origin"] = [float(v) for v in a.origin.split(",")]
-        except ValueError as exc:
-            raise ConfigError(f"--origin: expected LAT,LON[,ALT_M], got {a.origin!r}") from exc
+        data["origin"] = origin_option(a.origin)
     if a.no_follow_gcs:
         data["gcs"] = {**data.get("gcs", {}), "follow": False}
-    zen = dict(data.get("zenoh", {}))
-    if a.connect:
-        zen["connect"] = list(a.connect)
-    if a.zenoh_config is not None:
-        zen["config"] = str(a.zenoh_config)
-    if a.zenoh_mode is not None:
-        zen["mode"] = a.zenoh_mode
-    data["zenoh"] = zen
+    data["zenoh"] = bus_table(a, data.get("zenoh"))
     return config_from_mapping(data, source=source)
 
 

@@ -10,10 +10,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from swarm_ca.gcs.config import ConfigError, GcsConfig, config_from_mapping, load_config
+from swarm_ca.gcs.config import ConfigError, GcsConfig, config_from_mapping
 from swarm_ca.gcs.shell import run_gcs
 from swarm_ca.io.autopilot import LinkError
 from swarm_ca.io.bus import BusOpenError
+from swarm_ca.io.shell_config import add_bus_options, bus_table, origin_option, read_toml
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -27,13 +28,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--config", type=Path, help="configuration (TOML); options override it")
     p.add_argument("--fleet", help="fleet name (the bus key segment)")
     p.add_argument("--gcs-id", type=int, help="the ground station's id (default 1)")
-    p.add_argument(
-        "--connect",
-        action="append",
-        help="Zenoh endpoint to connect to (repeatable), e.g. tcp/127.0.0.1:7447",
-    )
-    p.add_argument("--zenoh-config", type=Path, help="Zenoh JSON5 configuration file")
-    p.add_argument("--zenoh-mode", choices=("peer", "client"), help="Zenoh mode (default client)")
+    add_bus_options(p)
     p.add_argument("--rate-hz", type=float, help="decision rate (default 10)")
     p.add_argument("--origin", help="local frame origin LAT,LON[,ALT_M]")
     p.add_argument(
@@ -76,29 +71,19 @@ def _pairs(text: str) -> dict[str, int]:
 
 def build_config(a: argparse.Namespace) -> GcsConfig:
     """The configuration from the file (if any) and the options."""
-    data: dict[str, Any] = {} if a.config is None else load_config(a.config)
+    data: dict[str, Any] = {} if a.config is None else read_toml(a.config)
     source = "options" if a.config is None else f"{a.config} with options"
     for name in ("fleet", "gcs_id", "rate_hz"):
         if getattr(a, name) is not None:
             data[name] = getattr(a, name)
     if a.origin is not None:
-        try:
-            data["origin"] = [float(v) for v in a.origin.split(",")]
-        except ValueError as exc:
-            raise ConfigError(f"--origin: expected LAT,LON[,ALT_M], got {a.origin!r}") from exc
+        data["origin"] = origin_option(a.origin)
     if a.command_ids is not None:
         try:
             data["command_ids"] = [int(v) for v in a.command_ids.split(",") if v.strip()]
         except ValueError as exc:
             raise ConfigError(f"--command-ids: expected ids, got {a.command_ids!r}") from exc
-    zen = dict(data.get("zenoh", {}))
-    if a.connect:
-        zen["connect"] = list(a.connect)
-    if a.zenoh_config is not None:
-        zen["config"] = str(a.zenoh_config)
-    if a.zenoh_mode is not None:
-        zen["mode"] = a.zenoh_mode
-    data["zenoh"] = zen
+    data["zenoh"] = bus_table(a, data.get("zenoh"))
     if a.mavlink is not None or a.mavlink_vehicles is not None or a.adsb_sensor_id is not None:
         mav = dict(data.get("mavlink", {}))
         if a.adsb_sensor_id is not None:

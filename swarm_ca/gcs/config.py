@@ -34,22 +34,33 @@ A bad file stops start-up with a :class:`ConfigError` naming the field.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import msgspec
-
 from swarm_ca.core import AvoidanceParams
 from swarm_ca.io.bus_config import BusConfig
 from swarm_ca.io.keys import MAX_ENTITY_ID, validate_name
+from swarm_ca.io.shell_config import (
+    ConfigError,
+    avoidance_from,
+    bus_from,
+    check_timing,
+    origin_from,
+    read_toml,
+    tracks_from,
+)
 from swarm_ca.io.world import Origin, TrackPolicy
 
-
-class ConfigError(ValueError):
-    """A configuration that cannot start the ground station; the message says what to fix."""
+__all__ = [
+    "ConfigError",
+    "GcsConfig",
+    "HubConfig",
+    "ViewConfig",
+    "config_from_mapping",
+    "load_config",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,24 +138,18 @@ class GcsConfig:
             validate_name(self.fleet)
         except ValueError as exc:
             raise ConfigError(f"fleet: {exc}") from exc
-        for name in (
-            "rate_hz",
-            "max_age_s",
-            "max_future_s",
-            "command_validity_s",
-            "clear_hysteresis_s",
-        ):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name} must be a positive number, got {v!r}")
-        if self.rate_hz > 100:
-            raise ConfigError(f"rate_hz must be at most 100, got {self.rate_hz}")
-        if abs(self.avoidance.dt_s * self.rate_hz - 1.0) > 1e-9:
-            raise ConfigError(
-                f"avoidance.dt_s ({self.avoidance.dt_s} s) must be the decision period "
-                f"1 / rate_hz = {1.0 / self.rate_hz:g} s (the Kestrel commands integrate over it);"
-                " leave it out to have it set from rate_hz"
-            )
+        check_timing(
+            self,
+            (
+                "rate_hz",
+                "max_age_s",
+                "max_future_s",
+                "command_validity_s",
+                "clear_hysteresis_s",
+            ),
+            rate_hz=self.rate_hz,
+            avoidance=self.avoidance,
+        )
         if self.command_validity_s < 1.0 / self.rate_hz:
             raise ConfigError(
                 f"command_validity_s ({self.command_validity_s}) must be at least one decision "
@@ -212,32 +217,14 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "config") -> G
     }
     try:
         if "origin" in data:
-            o = data["origin"]
-            if not (
-                isinstance(o, list)
-                and len(o) in (2, 3)
-                and all(isinstance(v, int | float) for v in o)
-            ):
-                raise ConfigError("origin must be [lat_deg, lon_deg] or [lat, lon, alt_m]")
-            try:
-                kw["origin"] = Origin(*(float(v) for v in o))
-            except ValueError as exc:
-                raise ConfigError(f"origin: {exc}") from exc
+            kw["origin"] = origin_from(data["origin"])
         if "command_ids" in data:
             ids = data["command_ids"]
             if not (isinstance(ids, list) and all(isinstance(v, int) for v in ids)):
                 raise ConfigError("command_ids must be a list of vehicle ids")
             kw["command_ids"] = frozenset(ids)
         if "zenoh" in data:
-            zen = dict(data["zenoh"])
-            if "config" in zen:
-                zen["config_file"] = zen.pop("config")
-            if "config_file" not in zen:
-                zen.setdefault("mode", "client")
-            try:
-                kw["bus"] = msgspec.convert(zen, BusConfig)
-            except (msgspec.ValidationError, ValueError) as exc:
-                raise ConfigError(f"zenoh: {exc}") from exc
+            kw["bus"] = bus_from(data["zenoh"])
         if "mavlink" in data:
             mav = dict(data["mavlink"])
             bad = sorted(set(mav) - {"url", "vehicles", "adsb_sensor_id"})
@@ -263,32 +250,13 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "config") -> G
                 save=Path(str(view["save"])) if view.get("save") else None,
                 rate_hz=float(view.get("rate_hz", 5.0)),
             )
-        avoidance = dict(data.get("avoidance", {}))
-        rate = kw.get("rate_hz", 10.0)
-        if "dt_s" not in avoidance and isinstance(rate, int | float) and rate > 0:
-            avoidance["dt_s"] = 1.0 / rate
-        try:
-            kw["avoidance"] = AvoidanceParams.from_mapping(avoidance)
-        except (ValueError, TypeError) as exc:
-            raise ConfigError(f"avoidance: {exc}") from exc
+        kw["avoidance"] = avoidance_from(data.get("avoidance", {}), rate_hz=kw.get("rate_hz", 10.0))
         if "tracks" in data:
-            try:
-                kw["tracks"] = TrackPolicy(**data["tracks"])
-            except (ValueError, TypeError) as exc:
-                raise ConfigError(f"tracks: {exc}") from exc
+            kw["tracks"] = tracks_from(data["tracks"])
         return GcsConfig(**kw)
-    except ConfigError as exc:
-        raise ConfigError(f"{source}: {exc}") from exc
-    except TypeError as exc:
+    except (ConfigError, TypeError) as exc:
         raise ConfigError(f"{source}: {exc}") from exc
 
 
-def load_config(path: str | Path) -> dict[str, Any]:
-    """Read a TOML file as a mapping for :func:`config_from_mapping`."""
-    p = Path(path)
-    try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc.strerror}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML: {exc}") from exc
+load_config = read_toml
+"""Read a TOML file as a mapping for :func:`config_from_mapping`."""

@@ -44,10 +44,10 @@ from swarm_ca.gcs.view import (
     track_labels,
 )
 from swarm_ca.io.bus import Bus, ZenohBus
-from swarm_ca.io.bus_config import BusConfig
 from swarm_ca.io.inbox import Inbox
 from swarm_ca.io.keys import Category
 from swarm_ca.io.messages import Command, Intent, TimeLimits
+from swarm_ca.io.shell_config import add_bus_options, bus_from, bus_table, origin_option
 from swarm_ca.io.world import Origin, TrackPolicy, build_snapshot
 
 _LOG = logging.getLogger("swarm_ca.gcs.view")
@@ -221,13 +221,7 @@ def _parser() -> argparse.ArgumentParser:
         "and/or a .rrd file); events go to a text log.",
     )
     p.add_argument("--fleet", required=True, help="fleet name (the bus key segment)")
-    p.add_argument(
-        "--connect",
-        action="append",
-        help="Zenoh endpoint to connect to (repeatable), e.g. tcp/127.0.0.1:7447",
-    )
-    p.add_argument("--zenoh-config", type=Path, help="Zenoh JSON5 configuration file")
-    p.add_argument("--zenoh-mode", choices=("peer", "client"), help="Zenoh mode (default client)")
+    add_bus_options(p)
     p.add_argument("--origin", help="local frame origin LAT,LON[,ALT_M] (default: first state)")
     p.add_argument("--rate-hz", type=float, default=5.0, help="frames per second (default 5)")
     p.add_argument("--web-port", type=int, help="serve the web viewer on 127.0.0.1:PORT")
@@ -243,26 +237,12 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def parse_origin(text: str) -> Origin:
-    """``LAT,LON[,ALT_M]`` as an :class:`Origin`; ValueError when it is not one."""
+    """``--origin LAT,LON[,ALT_M]`` as an :class:`Origin`; ValueError naming the option."""
+    values = origin_option(text)
     try:
-        values = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise ValueError(f"expected LAT,LON[,ALT_M], got {text!r}") from None
-    if len(values) not in (2, 3):
-        raise ValueError(f"expected LAT,LON[,ALT_M], got {text!r}")
-    return Origin(*values)
-
-
-def bus_config(a: argparse.Namespace) -> BusConfig:
-    """The Zenoh session the options describe (client by default, as an agent)."""
-    mode = a.zenoh_mode if a.zenoh_mode is not None else None
-    if a.zenoh_config is None and mode is None:
-        mode = "client"
-    return BusConfig(
-        config_file=None if a.zenoh_config is None else str(a.zenoh_config),
-        mode=mode,
-        connect=None if not a.connect else tuple(a.connect),
-    )
+        return Origin(*values)
+    except ValueError as exc:
+        raise ValueError(f"--origin: {exc}") from None
 
 
 async def run_watcher(
@@ -278,7 +258,7 @@ async def run_watcher(
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(sig, stop.set)
     origin = None if a.origin is None else parse_origin(a.origin)
-    bus = await ZenohBus.open(fleet=a.fleet, config=bus_config(a))
+    bus = await ZenohBus.open(fleet=a.fleet, config=bus_from(bus_table(a)))
     try:
         view = OperatorView.open(
             web_port=a.web_port,
@@ -332,6 +312,6 @@ def main(argv: Sequence[str]) -> int:
         try:
             parse_origin(a.origin)
         except ValueError as exc:
-            print(f"swarm-ca view: --origin: {exc}", file=sys.stderr)
+            print(f"swarm-ca view: {exc}", file=sys.stderr)
             return 2
     return asyncio.run(run_watcher(a))

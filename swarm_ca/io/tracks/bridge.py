@@ -58,6 +58,7 @@ from swarm_ca.io.bus import Bus, BusOpenError, ZenohBus
 from swarm_ca.io.bus_config import BusConfig
 from swarm_ca.io.keys import MAX_ENTITY_ID, Category, track_key, validate_name
 from swarm_ca.io.messages import Encoder, Rejected, Track, TrackReport, validate
+from swarm_ca.io.shell_config import ConfigError, add_bus_options, bus_from, bus_table
 from swarm_ca.io.tracks.adsb import MAX_ICAO_ADDRESS, AdsbConfig, AdsbReceiver
 from swarm_ca.io.tracks.remote_id import RemoteIdConfig, RemoteIdReceiver
 from swarm_ca.io.tracks.scan import RejectionCounter, RejectionLog
@@ -71,10 +72,6 @@ _NET_SCHEMES: Final = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
 _ENDPOINT: Final = re.compile(r"[a-z][a-z0-9+-]*/\S+")
 _MAV_TYPE_ONBOARD_CONTROLLER: Final = 18
 _MAV_AUTOPILOT_INVALID: Final = 8
-
-
-class ConfigError(ValueError):
-    """A bridge configuration that cannot start; the message says what to fix."""
 
 
 class BusUnavailableError(RuntimeError):
@@ -368,14 +365,7 @@ def _split(items: Sequence[str]) -> list[str]:
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sensor-id", type=int, required=True, help="this sensor's id, 1..4294967295")
     p.add_argument("--fleet", required=True, help="fleet name (the bus key segment)")
-    p.add_argument(
-        "--connect",
-        action="append",
-        metavar="ENDPOINT",
-        help="Zenoh endpoint to connect to (repeatable), e.g. tcp/127.0.0.1:7447",
-    )
-    p.add_argument("--zenoh-config", metavar="FILE", help="Zenoh JSON5 configuration file")
-    p.add_argument("--zenoh-mode", choices=("peer", "client"), help="Zenoh mode (default client)")
+    add_bus_options(p)
     p.add_argument("--rate-hz", type=float, default=2.0, help="scans published per second (2)")
     p.add_argument(
         "--max-age-s", type=float, default=3.0, help="tracks older than this are not sent (3)"
@@ -502,12 +492,8 @@ def build_config(args: argparse.Namespace) -> BridgeConfig:
                 f"--connect: expected PROTOCOL/ADDRESS such as tcp/127.0.0.1:7447, got {endpoint!r}"
             )
     if args.zenoh_config is not None and not os.path.isfile(args.zenoh_config):
-        raise ConfigError(f"--zenoh-config: no such file {args.zenoh_config!r}")
-    bus = BusConfig(
-        config_file=args.zenoh_config,
-        mode=args.zenoh_mode or ("client" if args.zenoh_config is None else None),
-        connect=tuple(args.connect) if args.connect else None,
-    )
+        raise ConfigError(f"--zenoh-config: no such file {str(args.zenoh_config)!r}")
+    bus = bus_from(bus_table(args))
     mavlink_url = check_mavlink_url(args.mavlink) if args.mavlink is not None else None
     adsb: AdsbConfig | None = None
     remote_id: RemoteIdConfig | None = None
