@@ -58,12 +58,13 @@ def mod_2pi(angle_rad: FloatArray) -> FloatArray:
     Octave computes ``x - y*floor(x/y)`` and returns exactly 0 when ``x/y`` is within one
     machine epsilon (relative) of a non-zero integer; the oracle's arc tests depend on both.
     """
-    q = np.asarray(angle_rad, dtype=np.float64) / TWO_PI
+    x = np.asarray(angle_rad, dtype=np.float64)
+    q = x / TWO_PI
     nearest = np.rint(q)
-    out = angle_rad - TWO_PI * np.floor(q)
-    near_integer = np.abs(q - nearest) < _EPS * np.abs(nearest)
-    out[near_integer] = 0.0
-    return np.asarray(out, dtype=np.float64)
+    # Octave's test as written, |(q - n) / n| < eps for n != 0 (|a / b| is |a| / |b| exactly).
+    rel = np.divide(np.abs(q - nearest), np.abs(nearest), out=np.ones_like(q), where=nearest != 0.0)
+    out = x - TWO_PI * np.floor(q)
+    return np.where((rel < _EPS) | (x == 0.0), 0.0, out)
 
 
 _EPS = float(np.finfo(np.float64).eps)

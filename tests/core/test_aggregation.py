@@ -156,6 +156,17 @@ def test_octave_mod_port_matches_octave() -> None:
 @given(st.floats(-50.0, 50.0, allow_subnormal=False) | st.integers(-8, 8).map(lambda k: k * TWO_PI))
 def test_mod_2pi_is_octave_mod(x: float) -> None:
     assert float(mod_2pi(np.array([x]))[0]) == octave_mod(x)
+    assert float(mod_2pi(x)) == octave_mod(x)  # scalars too
+
+
+@PROPERTY
+@given(st.integers(-(10**6), 10**6).filter(bool), st.integers(-8, 8))
+def test_mod_2pi_near_a_multiple_is_octave_mod(k: int, ulps: int) -> None:
+    # Within a few ulps of k * 2*pi, where Octave's relative test |(q - n) / n| < eps decides.
+    x = float(k * TWO_PI)
+    for _ in range(abs(ulps)):
+        x = math.nextafter(x, math.copysign(math.inf, ulps))
+    assert float(mod_2pi(np.array([x]))[0]) == octave_mod(x)
 
 
 # ------------------------------------------------------------------------ arc strategies
