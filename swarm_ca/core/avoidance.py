@@ -49,7 +49,10 @@ from swarm_ca.core.planes import (
     PairKinematics,
     common_terms,
     horizontal_geometry,
+    horizontal_range,
+    slant_range,
     vertical_geometry,
+    violation_of,
 )
 
 FloatArray = NDArray[np.float64]
@@ -217,29 +220,26 @@ def _decide_screened(
     dx = kin.x_m - kin.own_x_m
     dy = kin.y_m - kin.own_y_m
     dz = kin.z_m - kin.own_z_m
+    # Ranges, the circle and the violation exactly as _decide computes them (planes).
+    rh, r = horizontal_range(dx, dy), slant_range(dx, dy, dz)
     rh2 = dx * dx + dy * dy
     r_lat2 = kin.r_lat_m * kin.r_lat_m
     closing = dx * dvx + dy * dvy  # rh * Vr
     crossing = dx * dvy - dy * dvx  # rh * Vtheta
-    tol = _SCREEN_TOL * (np.sqrt(rh2) * (h_o + h_f) + 1.0)
+    tol = _SCREEN_TOL * (rh * (h_o + h_f) + 1.0)
     hit = (closing <= tol) & (
         crossing * crossing * (rh2 - r_lat2) <= r_lat2 * closing * closing * (1.0 + 1e-6) + tol**2
     )
-    inside_circle = rh2 <= r_lat2
+    inside_circle = rh <= kin.r_lat_m
     hit |= inside_circle
     if opts.screen_range_m is not None:
-        hit &= rh2 + dz * dz < opts.screen_range_m**2
+        hit &= r < opts.screen_range_m
     candidate = (flags.evasion_h == 1) | (np.bincount(seg[hit], minlength=n_seg) > 0)
     if candidate.all():
         return _decide(kin, seg, n_seg, flags, corr, opts)
 
     # Violation (rule 1) for every own-ship, as _decide computes it.
-    r_viol2 = rh2 if corr.o2_cylinder_violation else rh2 + dz * dz
-    viol = (
-        (r_viol2 <= r_lat2)
-        & (kin.own_z_m > kin.z_m - kin.vo_m)
-        & (kin.own_z_m < kin.z_m + kin.vo_m)
-    )
+    viol = violation_of(kin, corr, rh, r)
     pair_idx = np.arange(n_pairs)
     first_viol = np.full(n_seg, n_pairs, dtype=np.int64)
     np.minimum.at(first_viol, seg[viol], pair_idx[viol])
@@ -274,8 +274,7 @@ def _decide_screened(
 
     violation = violation_out.copy()
     violation[segs] = sub.violation
-    r = np.sqrt(rh2 + dz * dz)
-    geometry = replace_geometry(sub.geometry, rows, n_pairs, r, np.sqrt(rh2), viol, inside_circle)
+    geometry = replace_geometry(sub.geometry, rows, n_pairs, r, rh, viol, inside_circle)
     return Decisions(
         course_rate_radps=per_seg(sub.course_rate_radps, 0.0),
         fpa_rate_radps=per_seg(sub.fpa_rate_radps, 0.0),

@@ -479,7 +479,8 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
 
     # Rule 7, the DMAX gate (CORRECTIONS K4): keep the command iff some intruder in both
     # conflict lists is closer than DMAX.
-    close = d.listed_h & d.listed_v & (d.geometry.range_m < params.dmax_m)
+    inside_dmax = d.geometry.range_m < params.dmax_m
+    close = d.listed_h & d.listed_v & inside_dmax
     gate = np.bincount(seg[close], minlength=n_own) > 0
     conflict = d.conflict & gate
     gated = d.conflict & ~gate
@@ -500,6 +501,7 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
         kin,
         seg,
         d,
+        inside_dmax,
         flags,
         params,
     )
@@ -537,16 +539,17 @@ def _safeguards(
     kin: PairKinematics,
     seg: IntArray,
     d: Decisions,
+    inside_dmax: BoolArray,
     flags_in: IntArray,
     params: AvoidanceParams,
 ) -> _Commands:
     """Rules 8-10 of the module (each off when its parameter is), on the own-ships they concern.
 
-    ``kin`` holds the evaluated (wrapped) pair kinematics, ``flags_in`` the flags the own-ships
-    came with; ``out`` holds the decision after the DMAX gate and is updated in place.
+    ``kin`` holds the pair kinematics as evaluated (angles as given: only ``decide`` wraps its
+    copy), ``inside_dmax`` which pairs are closer than DMAX, ``flags_in`` the flags the
+    own-ships came with; ``out`` holds the decision after the DMAX gate and is updated in place.
     """
     n_own = out.conflict.shape[0]
-    inside_dmax = d.geometry.range_m < params.dmax_m
 
     def rel_pos(rows: IntArray) -> FloatArray:
         return np.stack(
@@ -686,15 +689,7 @@ def _finish(
         pitch = np.clip(pitch, -params.max_abs_fpa_rad, params.max_abs_fpa_rad)
     kestrel = np.stack((-course_rate, pitch, speed_cmd), axis=1)
     lead_course = course + course_rate * params.setpoint_lead_s
-    cos_p = np.cos(pitch)
-    setpoint = np.stack(
-        (
-            speed_cmd * cos_p * np.cos(lead_course),
-            speed_cmd * cos_p * np.sin(lead_course),
-            speed_cmd * np.sin(pitch),
-        ),
-        axis=1,
-    )
+    setpoint = velocity_enu(speed_cmd, lead_course, pitch)
     return course_rate, fpa_rate, accel, kestrel, setpoint, degenerate
 
 

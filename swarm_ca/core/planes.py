@@ -129,6 +129,30 @@ class _Common:
     nudot_over_nu: FloatArray
 
 
+def horizontal_range(dx: FloatArray, dy: FloatArray) -> FloatArray:
+    """Horizontal range of relative positions, summed as every part of the core sums it."""
+    return np.asarray(np.sqrt(dy**2 + dx**2), dtype=np.float64)
+
+
+def slant_range(dx: FloatArray, dy: FloatArray, dz: FloatArray) -> FloatArray:
+    """Slant range of relative positions, summed as every part of the core sums it."""
+    return np.asarray(np.sqrt(dz**2 + dy**2 + dx**2), dtype=np.float64)
+
+
+def violation_of(
+    k: PairKinematics, corr: Corrections, rh: FloatArray, r: FloatArray
+) -> NDArray[np.bool_]:
+    """Per pair: the own-ship inside the intruder's protected volume (rule 1 of the thesis).
+
+    Without FIXES O2 the thesis tests the slant range against R; with it, the cylinder.
+    """
+    r_viol = rh if corr.o2_cylinder_violation else r
+    return np.asarray(
+        (r_viol <= k.r_lat_m) & (k.own_z_m > k.z_m - k.vo_m) & (k.own_z_m < k.z_m + k.vo_m),
+        dtype=np.bool_,
+    )
+
+
 def common_terms(k: PairKinematics) -> _Common:
     """Terms both planes use (wrapped angles, relative position, velocity components)."""
     alpha = k.own_course_rad
@@ -150,7 +174,7 @@ def common_terms(k: PairKinematics) -> _Common:
         dx=dx,
         dy=dy,
         dz=k.z_m - k.own_z_m,
-        rh=np.sqrt(dy**2 + dx**2),
+        rh=horizontal_range(dx, dy),
         vx_o=v_o * np.cos(alpha) * cos_g,
         vy_o=v_o * np.sin(alpha) * cos_g,
         vz_o=v_o * np.sin(gamma),
@@ -176,9 +200,9 @@ def horizontal_geometry(
     Smith 2009, App. H ``cc_pn_aa`` (up to "Collision Check").
     """
     c = common_terms(k) if common is None else common
-    r_lat, vo = k.r_lat_m, k.vo_m
+    r_lat = k.r_lat_m
     dx, dy, dz, rh = c.dx, c.dy, c.dz, c.rh
-    r = np.sqrt(dz**2 + dy**2 + dx**2)
+    r = slant_range(dx, dy, dz)
     th = np.arctan2(dy, dx)
     cos_th, sin_th = np.cos(th), np.sin(th)
     phii_ = np.arctan2(dz, cos_th * dx + sin_th * dy)
@@ -194,8 +218,7 @@ def horizontal_geometry(
         p = np.where(inside_circle, np.nan, p)
     else:
         p = r_lat / np.sqrt(rh**2 - r_lat**2)
-    r_viol = rh if corr.o2_cylinder_violation else r
-    violation = (r_viol <= r_lat) & (k.own_z_m > k.z_m - vo) & (k.own_z_m < k.z_m + vo)
+    violation = violation_of(k, corr, rh, r)
     return HorizontalGeometry(
         range_m=r,
         range_h_m=rh,

@@ -49,7 +49,7 @@ def pairs_within(
     if m * n <= _BRUTE_FORCE_PAIRS:
         # Few candidates: every distance directly (the same pairs, in the same order).
         d = target_pos_m[None, :, :] - query_pos_m[:, None, :]
-        i, j = np.nonzero(np.einsum("ijk,ijk->ij", d, d) <= radius_m * radius_m)
+        i, j = np.nonzero(_slant2(d) <= radius_m * radius_m)
         return i.astype(np.int64), j.astype(np.int64)
     cq = np.floor(query_pos_m[:, :2] / radius_m).astype(np.int64)
     ct = np.floor(target_pos_m[:, :2] / radius_m).astype(np.int64)
@@ -78,10 +78,18 @@ def pairs_within(
     first = np.repeat(start - (np.cumsum(counts) - counts), counts)
     target = np.take(order, first + np.arange(total))
     d = np.take(target_pos_m, target, axis=0) - np.take(query_pos_m, query, axis=0)
-    # Slant range squared, summed in axis order: (dx^2 + dy^2) + dz^2.
-    d2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
-    near = d2 <= radius_m * radius_m
+    near = _slant2(d) <= radius_m * radius_m
     # Sort by (query, target) on one integer key: cheaper than a lexicographic sort.
     key = (query * n + target)[near]
     key.sort()
     return key // n, key % n
+
+
+def _slant2(d: FloatArray) -> FloatArray:
+    """Squared slant ranges of offsets ``d`` (..., 3), summed in axis order.
+
+    Both searches use it, so that they find the same pairs, also exactly at the radius.
+    """
+    return np.asarray(
+        d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2], dtype=np.float64
+    )

@@ -12,6 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+import swarm_ca.core.fleet as fleet_module
 from sim.scenarios import thesis_scenario
 from swarm_ca.core import (
     AircraftMemory,
@@ -275,6 +276,33 @@ def test_decide_own_agrees_with_fleet_step_through_escapes_and_holds() -> None:
             truth = propagate(truth, fd, DT_S)
     assert escapes > 0
     assert holds > 0
+
+
+def test_the_clear_screen_decides_as_the_full_decision_at_the_volume_boundary(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # Intruders within a few ulps of R: the screen that skips clear own-ships must compute the
+    # ranges, the circle and the violation exactly as the full decision does.
+    rng = np.random.default_rng(1)
+    params = replace(DEFAULT, r_lat_m=20.0)
+    scenes = []
+    for _ in range(400):
+        ang = rng.uniform(0.0, 2.0 * math.pi)
+        rr = 20.0 * (1.0 + int(rng.integers(-3, 4)) * 2.2e-16)
+        pos = np.array([[0.0, 0.0, 0.0], [rr * math.cos(ang), rr * math.sin(ang), 0.0]])
+        pos[1, 2] = rng.uniform(-5.0, 5.0)
+        courses = rng.uniform(-3.0, 3.0, 2)
+        scenes.append(Snapshot.of(Traffic.create([1, 2], pos, [14.0, 12.0], courses)))
+    screened = [fleet_step(FleetMemory.empty(), s, params)[1] for s in scenes]
+    guidance = fleet_module._guidance
+    monkeypatch.setattr(fleet_module, "_guidance", lambda p: replace(guidance(p), skip_clear=False))
+    violations = 0
+    for snap, a in zip(scenes, screened, strict=True):
+        _, b = fleet_step(FleetMemory.empty(), snap, params)
+        violations += int(a.violation.any())
+        for name in ("violation", "flags", "course_rate_radps", "fpa_rate_radps", "accel_mps2"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert 0 < violations < len(scenes)  # both sides of the boundary were tried
 
 
 # -------------------------------------------------------------------------- (b) degenerate

@@ -99,6 +99,24 @@ def test_the_cell_table_and_the_binary_search_find_the_same_pairs(
             check(query, target, radius)
 
 
+def test_the_direct_and_the_grid_search_agree_exactly_at_the_radius(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # Radii taken from the pairs' own squared distances: a pair sits exactly on the boundary,
+    # and both searches must sum its distance the same way to keep or drop it alike.
+    rng = np.random.default_rng(5)
+    query = rng.uniform(-50.0, 50.0, (40, 3))
+    target = rng.uniform(-50.0, 50.0, (60, 3))
+    d = target[None, :, :] - query[:, None, :]
+    r2 = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2]
+    radii = [float(np.sqrt(v)) for v in r2.ravel()[::37]]
+    direct = [pairs_within(query, target, r) for r in radii]  # m * n = 2400: direct search
+    monkeypatch.setattr(spatial, "_BRUTE_FORCE_PAIRS", 0)
+    for r, (i, j) in zip(radii, direct, strict=True):
+        gi, gj = pairs_within(query, target, r)
+        assert (gi.tolist(), gj.tolist()) == (i.tolist(), j.tolist()), r
+
+
 @pytest.mark.parametrize("radius", [1.0, 9.5, 10.0, 25.0])
 def test_large_integer_grid_with_points_at_the_radius(radius: float) -> None:
     # A 20 x 20 lattice, spacing 10 m, against itself: 400 x 400 pairs, many exactly at the
