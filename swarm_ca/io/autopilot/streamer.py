@@ -19,6 +19,7 @@ avoidance commands (Smith 2009, Ch. IV §3, Ch. V §4). Here there is no buffer 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
@@ -40,8 +41,7 @@ class LatencyStats:
     """Decision-to-first-bytes latencies (seconds), bounded memory, sorted percentiles."""
 
     def __init__(self, *, keep: int = 100_000) -> None:
-        self._keep = keep
-        self._samples: list[float] = []
+        self._samples: deque[float] = deque(maxlen=keep)
         self.count = 0
         self.superseded = 0
         """Setpoints replaced before they were ever written."""
@@ -51,9 +51,7 @@ class LatencyStats:
     def add(self, latency_s: float) -> None:
         """Record one latency."""
         self.count += 1
-        if len(self._samples) >= self._keep:
-            self._samples.pop(0)
-        self._samples.append(latency_s)
+        self._samples.append(latency_s)  # the oldest drops out once ``keep`` are held
 
     def samples(self) -> list[float]:
         """The recorded latencies, oldest first."""
@@ -165,14 +163,4 @@ class StreamSchedule(Generic[T]):
         return self._last_sent_s + self.period_s
 
 
-def percentile_table(samples: list[float], qs: tuple[float, ...] = (50, 90, 99)) -> list[float]:
-    """Percentiles of a sample list (benchmarks)."""
-    s = sorted(samples)
-    out = []
-    for q in qs:
-        k = min(len(s) - 1, max(0, math.ceil(q / 100.0 * len(s)) - 1))
-        out.append(s[k] if s else math.nan)
-    return out
-
-
-__all__ = ["Due", "LatencyStats", "StreamSchedule", "percentile_table"]
+__all__ = ["Due", "LatencyStats", "StreamSchedule"]

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import logging
 from collections import Counter
-from collections.abc import Iterable
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Final
@@ -80,11 +79,6 @@ class RejectionCounter:
         """Count ``count`` inputs rejected for ``rejected.reason``."""
         self._counts[rejected.reason] += count
         self._last[rejected.reason] = rejected.detail
-
-    def add_all(self, rejections: Iterable[InputRejected]) -> None:
-        """Count every rejection of ``rejections``."""
-        for rejected in rejections:
-            self.add(rejected)
 
     def totals(self) -> dict[TrackReason, int]:
         """Rejections per reason since start."""
