@@ -17,7 +17,7 @@ Modes (``--mode``):
   true position is published as a track (a perfect sensor).
 - ``centralised``: the ground station decides for everyone and publishes the commands; every
   agent flies them (and would take over if the ground station were lost); the intruder is seen
-  by the simulated sensor (``sim.sensor``, a ground radar at the leg's centre).
+  by the simulated sensor (``sim.sensor``, a radar on the aircraft it meets).
 - ``mixed``: aircraft 1 and 5 decide alone, 2, 4 and 6 follow the ground station, 3 and 7 have
   no companion computer and are flown by the ground station over its MAVLink link (one
   connection, two system ids); intruders come through the simulated sensor and, for aircraft
@@ -224,8 +224,9 @@ class Demo:
         single = [leg for leg in self.legs if leg.group == "intruder"]
         self.intruder = intruder_for(single[0], leg_m) if single else None
         self.intruder_leg = single[0] if single else None
-        self.sensor_preset = sensor or ("ideal" if mode == "decentralised" else "realistic")
-        """The simulated sensor that sees the intruder (``sim.sensor`` preset)."""
+        self.sensor_preset = sensor or (None if mode == "decentralised" else "realistic")
+        """The simulated sensor that sees the intruder (``sim.sensor`` preset); None: its true
+        state is published as a track (the decentralised default)."""
         self.garbage = False
         """Publish bad input on every key kind during the trial (the agents must reject it)."""
         self.kill_at: dict[int, float] = {}
@@ -463,8 +464,8 @@ class Demo:
             await bus.close()
 
     def _sensor(self, encoder: Encoder) -> SimulatedSensor | None:
-        """The simulated sensor on the intruder's target aircraft (not in decentralised mode)."""
-        if self.intruder is None or self.mode == "decentralised":
+        """The simulated sensor on the intruder's target aircraft (None: the perfect track)."""
+        if self.intruder is None or self.sensor_preset is None:
             return None
         return SimulatedSensor(
             sensor_preset(self.sensor_preset),
@@ -751,7 +752,11 @@ def report(demo: Demo) -> str:
     legs = {leg.vehicle_id: leg for leg in demo.legs}
     lines = [
         f"Mode: {demo.mode}; plant preset: {demo.preset}"
-        + ("" if demo.intruder is None else f"; intruder sensor: {demo.sensor_preset}"),
+        + (
+            ""
+            if demo.intruder is None
+            else f"; intruder sensor: {demo.sensor_preset or 'true state'}"
+        ),
         "",
         "| pair | group | min lateral [m] | min slant [m] | CPA [s] | dz at CPA [m] | "
         "time in avoidance [s] (each) | max deviation from route [m] (each) | separation kept |",
@@ -769,8 +774,7 @@ def report(demo: Demo) -> str:
             else:
                 avoid.append("–")
                 dev.append("–")
-        kept = rh >= 30.0 or abs(dz) >= 10.0
-        kept &= _kept_always(rec, a, b)
+        kept = _kept_always(rec, a, b)
         all_kept &= kept
         lines.append(
             f"| {a}–{b} | {group} | {rh:.1f} | {r:.1f} | {t_cpa:.1f} | {dz:.1f} | "

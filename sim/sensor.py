@@ -177,7 +177,7 @@ IDEAL: Final = SensorParams(
 )
 """A perfect sensor: omnidirectional to 10 km (beyond any encounter's pruning radius), no noise,
 every scan detects, no latency, no clutter, one scan per 10 Hz decision tick. Its tracks are the
-truth to the precision of the geodesy round trip (the demo's perfect track)."""
+truth to the precision of the geodesy round trip."""
 
 REALISTIC: Final = SensorParams(
     range_m=1_000.0,

@@ -8,8 +8,9 @@ relative geometry the core uses.
 
 Rules (shared by the agent and the ground station):
 
-1. A state or track is used only while its time of validity is at most ``max_age_s`` old at the
-   decision time; a younger one is propagated to the decision time at constant velocity.
+1. A state or track is used only while its time of validity is within ``max_age_s`` of the
+   decision time, either way (a clock a little ahead is tolerated); it is propagated to the
+   decision time at constant velocity.
 2. The core is given zero accelerations and zero course and flight-path-angle rates: the
    constant-velocity assumption (``docs/rates.md``).
 3. A non-cooperative track's protected volume grows with its uncertainty and age:

@@ -26,7 +26,8 @@ Rules (DESIGN.md §5; thesis NAV -> MANUAL -> NAV):
    requested (RETURNING); a HEARTBEAT showing it returns to IDLE. A refused or unanswered
    hand-back returns to IDLE with the reason (the vehicle stays in its guided mode, where the
    autopilot's own timeouts stop or loiter it). The hysteresis before ``end`` is the caller's
-   (it knows the conflict); :class:`ClearHysteresis` is a helper for it.
+   (it knows the conflict): the shells use :func:`swarm_ca.io.encounter.hold_step`;
+   :class:`ClearHysteresis` is a plain time hysteresis for simpler callers.
 7. Mode changes are attributed: to US when the new mode is the one last requested by the link
    (within ``attribution_window_s`` of the request), otherwise to OTHER.
 """

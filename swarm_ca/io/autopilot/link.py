@@ -80,8 +80,8 @@ class AutopilotLink(Protocol):
     async def end_avoidance(self) -> AvoidanceOutcome:
         """Stop streaming at once and hand back to the mission mode; returns when IDLE.
 
-        No hysteresis here: the caller decides when the conflict is over
-        (:class:`~swarm_ca.io.autopilot.avoidance.ClearHysteresis`).
+        No hysteresis here: the caller decides when the conflict is over (the shells use
+        :func:`swarm_ca.io.encounter.hold_step`).
         """
         ...
 
