@@ -40,7 +40,7 @@ from swarm_ca.core.aggregation import (
     sort_by_upper_bound,
     union_arcs,
 )
-from swarm_ca.core.angles import TWO_PI, mod_2pi, wrap_mpi2pi
+from swarm_ca.core.angles import TWO_PI, wrap_mpi2pi
 from swarm_ca.core.cones import Cones, cone_bounds
 from swarm_ca.core.corrections import Corrections
 from swarm_ca.core.guidance import heading_inside, pn_command, select_bound, tie_break
@@ -410,7 +410,7 @@ def _decide(
         candidate &= (flags.evasion_h == 1) | _any(seg, hit | seen_h, n_seg)
     if not fuse:
         v_rows = np.flatnonzero(candidate[seg])
-        vgeo = vertical_geometry(kin.take(v_rows), corr)
+        vgeo = vertical_geometry(kin.take(v_rows), corr, common.take(v_rows))
         cones_v = cone_bounds(
             vgeo.mu_v_rad,
             vgeo.inv_nu_v,
@@ -539,9 +539,11 @@ def _contains_heading(
     Widening makes the test conservative against the rounding of the aggregation's own test.
     """
     los = los_rad[:, None]
-    dn = cones.dn_rad + (los - _SKIP_MARGIN_RAD)
-    width = (cones.up_rad + (los + _SKIP_MARGIN_RAD)) - dn
-    inside = mod_2pi(heading_rad[:, None] - dn) <= mod_2pi(width)
+    inside = arc_contains(
+        cones.dn_rad + (los - _SKIP_MARGIN_RAD),
+        cones.up_rad + (los + _SKIP_MARGIN_RAD),
+        heading_rad[:, None],
+    )
     return np.asarray((inside & keep).any(axis=1), dtype=np.bool_)
 
 

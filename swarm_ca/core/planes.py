@@ -128,6 +128,13 @@ class _Common:
     vz_f: FloatArray
     nudot_over_nu: FloatArray
 
+    def take(self, rows: NDArray[np.int64]) -> _Common:
+        """The terms of the pairs at ``rows``."""
+        return _Common(*(getattr(self, f)[rows] for f in _COMMON_FIELDS))
+
+
+_COMMON_FIELDS = tuple(_Common.__dataclass_fields__)
+
 
 def horizontal_range(dx: FloatArray, dy: FloatArray) -> FloatArray:
     """Horizontal range of relative positions, summed as every part of the core sums it."""
@@ -326,4 +333,5 @@ def plane_geometry(k: PairKinematics, corr: Corrections) -> PlaneGeometry:
     """Both planes' geometry of every pair (a convenience for inspection and tests)."""
     with np.errstate(all="ignore"):
         w = k.wrapped()
-        return PlaneGeometry(horizontal_geometry(w, corr), vertical_geometry(w, corr))
+        c = common_terms(w)
+        return PlaneGeometry(horizontal_geometry(w, corr, c), vertical_geometry(w, corr, c))

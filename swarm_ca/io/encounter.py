@@ -18,12 +18,14 @@ Rules
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 
 from swarm_ca.core import Snapshot, Traffic
+from swarm_ca.core.safeguards import velocity_enu
 from swarm_ca.io.world import TrackTable
 
 PartnerKey = tuple[int, int]
@@ -116,9 +118,8 @@ def partner_closing(
     rows: list[tuple[Traffic, int]] = []
     for sensor, ident in partners:
         if sensor == 0:
-            k = int(np.searchsorted(ac.ids, ident))
-            if k < len(ac) and int(ac.ids[k]) == ident:
-                rows.append((ac, k))
+            with contextlib.suppress(ValueError):  # a partner no longer in the snapshot
+                rows.append((ac, ac.index_of(ident)))
         else:
             rows.extend(
                 (snapshot.tracks, k)
@@ -135,6 +136,6 @@ def partner_closing(
 
 
 def _pos_vel(traffic: Traffic, k: int) -> tuple[np.ndarray, np.ndarray]:
-    s, c, g = traffic.speed_mps[k], traffic.course_rad[k], traffic.fpa_rad[k]
-    v = np.array([s * np.cos(g) * np.cos(c), s * np.cos(g) * np.sin(c), s * np.sin(g)])
+    row = [k]
+    v = velocity_enu(traffic.speed_mps[row], traffic.course_rad[row], traffic.fpa_rad[row])[0]
     return traffic.pos_enu_m[k], v

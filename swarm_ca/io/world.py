@@ -38,6 +38,7 @@ import pymap3d
 from numpy.typing import NDArray
 
 from swarm_ca.core import Snapshot, Traffic
+from swarm_ca.core.safeguards import velocity_enu
 from swarm_ca.io.messages import Track, TrackReport, VehicleState
 
 FloatArray = NDArray[np.float64]
@@ -193,13 +194,7 @@ def track_traffic(
         if t.vehicle_id_hint is not None and t.vehicle_id_hint in fleet_ids:
             keep[k] = False
     if len(aircraft) and policy.echo_gate_m > 0.0:
-        ac_vel = np.column_stack(
-            (
-                aircraft.speed_mps * np.cos(aircraft.fpa_rad) * np.cos(aircraft.course_rad),
-                aircraft.speed_mps * np.cos(aircraft.fpa_rad) * np.sin(aircraft.course_rad),
-                aircraft.speed_mps * np.sin(aircraft.fpa_rad),
-            )
-        )
+        ac_vel = velocity_enu(aircraft.speed_mps, aircraft.course_rad, aircraft.fpa_rad)
         d_pos = np.linalg.norm(pos[:, None, :] - aircraft.pos_enu_m[None, :, :], axis=2)
         d_vel = np.linalg.norm(vel[:, None, :] - ac_vel[None, :, :], axis=2)
         keep &= ~np.any((d_pos <= policy.echo_gate_m) & (d_vel <= policy.echo_gate_mps), axis=1)
