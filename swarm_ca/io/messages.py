@@ -473,10 +473,14 @@ def _check_floats(message: AnyMessage) -> None:
     parts: Sequence[msgspec.Struct] = (
         (message, *message.tracks) if isinstance(message, TrackReport) else (message,)
     )
-    if all(_floats_within(part) for part in parts):
-        if isinstance(message, Command) and message.valid_until_ns < message.stamp_ns:
-            raise Rejected(Reason.RANGE, "valid_until_ns is before stamp_ns")
-        return
+    if not all(_floats_within(part) for part in parts):
+        _float_reason(message, parts)
+    if isinstance(message, Command) and message.valid_until_ns < message.stamp_ns:
+        raise Rejected(Reason.RANGE, "valid_until_ns is before stamp_ns")
+
+
+def _float_reason(message: AnyMessage, parts: Sequence[msgspec.Struct]) -> None:
+    """Raise for the first float out of rule 2: non-finite ones first, then out of range."""
     for part in parts:
         scalars, vectors = _LIMITS[type(part)]
         for name, _, _ in scalars:
@@ -499,8 +503,6 @@ def _check_floats(message: AnyMessage) -> None:
                 raise Rejected(
                     Reason.RANGE, f"{_where(message, part)}|{name}|={norm:.1f} > {limit}"
                 )
-    if isinstance(message, Command) and message.valid_until_ns < message.stamp_ns:
-        raise Rejected(Reason.RANGE, "valid_until_ns is before stamp_ns")
 
 
 def _where(message: AnyMessage, part: msgspec.Struct) -> str:

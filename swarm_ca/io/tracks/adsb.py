@@ -71,7 +71,13 @@ from swarm_ca.io.tracks.kinematics import (
     sigma_from_95_horizontal,
     sigma_from_95_vertical,
 )
-from swarm_ca.io.tracks.scan import InputRejected, RejectionCounter, ScanTable, TrackReason
+from swarm_ca.io.tracks.scan import (
+    InputRejected,
+    RejectionCounter,
+    ScanTable,
+    TrackReason,
+    check_sigma,
+)
 
 SOURCE: Final = "adsb"
 MAX_ICAO_ADDRESS: Final = 0xFFFFFF
@@ -172,11 +178,6 @@ def adsb_from_report(report: AdsbReport) -> AdsbVehicle:
     )
 
 
-def _check_sigma(name: str, value: float, limit: float) -> None:
-    if not (math.isfinite(value) and 0.0 <= value <= limit):
-        raise ValueError(f"{name} must be in [0, {limit}], got {value}")
-
-
 @dataclass(frozen=True, slots=True)
 class AdsbConfig:
     """How ADSB_VEHICLE reports become tracks (module rules 3, 4, 7; SI units).
@@ -237,9 +238,9 @@ class AdsbConfig:
                 f"geoid_undulation_m must be within +-150 m, got {self.geoid_undulation_m}"
             )
         for name in ("pos_sigma_h_m", "pos_sigma_v_geometric_m", "pos_sigma_v_pressure_m"):
-            _check_sigma(name, getattr(self, name), MAX_POS_SIGMA_M)
+            check_sigma(name, getattr(self, name), MAX_POS_SIGMA_M)
         for name in ("vel_sigma_h_mps", "vel_sigma_v_mps", "unknown_climb_sigma_mps"):
-            _check_sigma(name, getattr(self, name), MAX_VEL_SIGMA_MPS)
+            check_sigma(name, getattr(self, name), MAX_VEL_SIGMA_MPS)
 
 
 def _missing_flags(flags: int) -> list[str]:

@@ -97,7 +97,13 @@ from swarm_ca.io.tracks.odid import (
     decode_pack,
     message_type,
 )
-from swarm_ca.io.tracks.scan import InputRejected, RejectionCounter, ScanTable, TrackReason
+from swarm_ca.io.tracks.scan import (
+    InputRejected,
+    RejectionCounter,
+    ScanTable,
+    TrackReason,
+    check_sigma,
+)
 
 SOURCE: Final = "remote_id"
 ADDRESS_SIZE: Final = 6
@@ -191,11 +197,6 @@ def time_of_validity_ns(timestamp_tenths: int, *, recv_ns: int) -> int:
     )
 
 
-def _check_sigma(name: str, value: float, limit: float) -> None:
-    if not (math.isfinite(value) and 0.0 <= value <= limit):
-        raise ValueError(f"{name} must be in [0, {limit}], got {value}")
-
-
 @dataclass(frozen=True, slots=True)
 class RemoteIdConfig:
     """How Remote ID messages become tracks (module rules 3, 4, 6-8; SI units).
@@ -261,14 +262,14 @@ class RemoteIdConfig:
             if not (math.isfinite(value) and abs(value) <= 1_000.0):
                 raise ValueError(f"{name} must be within +-1000 m, got {value}")
         for name in ("pressure_offset_sigma_m", "unknown_pos_sigma_h_m", "unknown_pos_sigma_v_m"):
-            _check_sigma(name, getattr(self, name), MAX_POS_SIGMA_M)
+            check_sigma(name, getattr(self, name), MAX_POS_SIGMA_M)
         for name in (
             "unknown_speed_sigma_h_mps",
             "unknown_speed_sigma_v_mps",
             "unknown_climb_sigma_mps",
         ):
-            _check_sigma(name, getattr(self, name), MAX_VEL_SIGMA_MPS)
-        _check_sigma("unknown_time_sigma_s", self.unknown_time_sigma_s, 60.0)
+            check_sigma(name, getattr(self, name), MAX_VEL_SIGMA_MPS)
+        check_sigma("unknown_time_sigma_s", self.unknown_time_sigma_s, 60.0)
         if self.max_uas < 1:
             raise ValueError(f"max_uas must be >= 1, got {self.max_uas}")
 

@@ -23,6 +23,7 @@ Rules
 from __future__ import annotations
 
 import logging
+import math
 from collections import Counter
 from dataclasses import dataclass
 from enum import StrEnum
@@ -66,6 +67,12 @@ class InputRejected(Exception):  # noqa: N818 -- an outcome the bridge counts, n
         super().__init__(f"{reason.value}: {detail}")
         self.reason = reason
         self.detail = detail
+
+
+def check_sigma(name: str, value: float, limit: float) -> None:
+    """A configured 1-sigma uncertainty is finite and in [0, limit]; ValueError otherwise."""
+    if not (math.isfinite(value) and 0.0 <= value <= limit):
+        raise ValueError(f"{name} must be in [0, {limit}], got {value}")
 
 
 class RejectionCounter:
