@@ -43,8 +43,17 @@ from swarm_ca.io.autopilot.types import (
 _log = logging.getLogger(__name__)
 MAV_COMP_ID_ONBOARD_COMPUTER = 191
 _DEFAULT_CONFIG = SessionConfig()
-MAV_TYPE_ONBOARD_CONTROLLER = 18
-MAV_AUTOPILOT_INVALID = 8
+MAV_TYPE_ONBOARD_CONTROLLER = int(mavlink.MAV_TYPE_ONBOARD_CONTROLLER)
+MAV_AUTOPILOT_INVALID = int(mavlink.MAV_AUTOPILOT_INVALID)
+NET_SCHEMES = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
+"""The network schemes of pymavlink connection strings (anything else is a serial device)."""
+
+
+def companion_heartbeat() -> Any:
+    """The HEARTBEAT a companion computer sends: onboard controller, no autopilot, active."""
+    return mavlink.MAVLink_heartbeat_message(
+        MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0, 4, 3
+    )
 
 
 class Transport(Protocol):
@@ -80,7 +89,7 @@ class PymavlinkTransport:
             "source_component": source_component,
         }
         device = url
-        is_net = url.split(":", 1)[0] in ("udpin", "udpout", "udp", "tcp", "tcpin", "udpbcast")
+        is_net = url.split(":", 1)[0] in NET_SCHEMES
         if not is_net and "," in url and not os.path.exists(url):
             device, baud = url.rsplit(",", 1)
             kwargs["baud"] = int(baud)
@@ -330,10 +339,7 @@ class MavlinkHub:
         now = self.clock.now()
         if now >= self._next_heartbeat_s:
             self._next_heartbeat_s = now + 1.0
-            hb = mavlink.MAVLink_heartbeat_message(
-                MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 0, 0, 4, 3
-            )
-            await self._write(hb.pack(self._packer))
+            await self._write(companion_heartbeat().pack(self._packer))
         more = False
         for session in list(self._sessions.values()):
             outs = session.poll(self.clock.now(), max_commands=1)

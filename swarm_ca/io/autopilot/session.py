@@ -463,18 +463,25 @@ class VehicleSession:
         msg = M.MAVLink_command_long_message(self.system_id, _AUTOPILOT_COMPONENT, command, 0, *p)
         self._pending[(command, key)] = _Pending(msg, command, 0, now_s, on_answer)
 
-    def _request_streams(self, now_s: float) -> None:
+    def _stream_rates_hz(self) -> dict[int, float]:
+        """The telemetry streams asked for, and their rates."""
         hz = self.config.telemetry_hz
-        for msg_id, rate in (
-            (MSG_GLOBAL_POSITION_INT, hz),
-            (MSG_ATTITUDE, hz),
-            (MSG_VFR_HUD, hz),
-            (MSG_MISSION_CURRENT, 1.0),
-        ):
-            self.command(
-                int(M.MAV_CMD_SET_MESSAGE_INTERVAL), (float(msg_id), 1e6 / rate), now_s, key=msg_id
-            )
-            self._streams_requested_s[msg_id] = now_s
+        return {
+            MSG_GLOBAL_POSITION_INT: hz,
+            MSG_ATTITUDE: hz,
+            MSG_VFR_HUD: hz,
+            MSG_MISSION_CURRENT: 1.0,
+        }
+
+    def _request_stream(self, msg_id: int, rate_hz: float, now_s: float) -> None:
+        self.command(
+            int(M.MAV_CMD_SET_MESSAGE_INTERVAL), (float(msg_id), 1e6 / rate_hz), now_s, key=msg_id
+        )
+        self._streams_requested_s[msg_id] = now_s
+
+    def _request_streams(self, now_s: float) -> None:
+        for msg_id, rate_hz in self._stream_rates_hz().items():
+            self._request_stream(msg_id, rate_hz, now_s)
         self.command(
             int(M.MAV_CMD_REQUEST_MESSAGE),
             (float(MSG_HOME_POSITION),),
@@ -540,17 +547,11 @@ class VehicleSession:
             self._after_transition(before, now_s)
         if self.connected and now_s >= self._next_check_s:
             self._next_check_s = now_s + 1.0
-            for msg_id, asked in self._streams_requested_s.items():
+            rates = self._stream_rates_hz()
+            for msg_id, asked in list(self._streams_requested_s.items()):
                 seen = raw.seen.get(msg_id, -math.inf)
                 if now_s - asked > 3.0 and now_s - seen > 3.0:
-                    rate = 1.0 if msg_id == MSG_MISSION_CURRENT else self.config.telemetry_hz
-                    self.command(
-                        int(M.MAV_CMD_SET_MESSAGE_INTERVAL),
-                        (float(msg_id), 1e6 / rate),
-                        now_s,
-                        key=msg_id,
-                    )
-                    self._streams_requested_s[msg_id] = now_s
+                    self._request_stream(msg_id, rates[msg_id], now_s)
 
     def _setpoint_messages(self, now_s: float) -> list[Outgoing]:
         m = self.machine

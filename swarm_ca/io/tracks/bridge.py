@@ -52,7 +52,11 @@ import msgspec
 import zenoh
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from swarm_ca.io.autopilot.pymavlink_link import PymavlinkTransport
+from swarm_ca.io.autopilot.pymavlink_link import (
+    NET_SCHEMES,
+    PymavlinkTransport,
+    companion_heartbeat,
+)
 from swarm_ca.io.autopilot.types import LinkError
 from swarm_ca.io.bus import Bus, BusOpenError, ZenohBus
 from swarm_ca.io.bus_config import BusConfig
@@ -68,10 +72,7 @@ _SOURCE_SYSTEM: Final = 245
 _SOURCE_COMPONENT: Final = 192  # MAV_COMP_ID_ONBOARD_COMPUTER2: the agent uses ..._COMPUTER (191)
 _HEARTBEAT_S: Final = 1.0
 _POLL_S: Final = 0.02
-_NET_SCHEMES: Final = ("udpin", "udpout", "udp", "udpbcast", "tcp", "tcpin")
 _ENDPOINT: Final = re.compile(r"[a-z][a-z0-9+-]*/\S+")
-_MAV_TYPE_ONBOARD_CONTROLLER: Final = 18
-_MAV_AUTOPILOT_INVALID: Final = 8
 
 
 class BusUnavailableError(RuntimeError):
@@ -236,9 +237,7 @@ class MavlinkInput:
             await asyncio.sleep(_POLL_S)
 
     async def _heartbeats(self) -> None:
-        heartbeat = mavlink.MAVLink_heartbeat_message(
-            _MAV_TYPE_ONBOARD_CONTROLLER, _MAV_AUTOPILOT_INVALID, 0, 0, 4, 3
-        )
+        heartbeat = companion_heartbeat()
         while True:
             data = heartbeat.pack(self._packer)
             try:
@@ -339,7 +338,7 @@ def parse_listen(text: str) -> tuple[str, int]:
 def check_mavlink_url(url: str) -> str:
     """``url`` if it is a pymavlink connection string this bridge can open, else ConfigError."""
     scheme, sep, rest = url.partition(":")
-    if sep and scheme in _NET_SCHEMES:
+    if sep and scheme in NET_SCHEMES:
         host, _, port = rest.rpartition(":")
         if not host or not port.isdigit() or not 0 < int(port) <= 65535:
             raise ConfigError(f"--mavlink: expected {scheme}:HOST:PORT, got {url!r}")
