@@ -11,10 +11,8 @@ configured rate on the host clock until asked to stop.
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import gc
 import logging
-import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -28,6 +26,7 @@ from swarm_ca.io.capture import Capture, Outgoing
 from swarm_ca.io.inbox import RejectionReporter
 from swarm_ca.io.keys import Category
 from swarm_ca.io.messages import new_session_nonce
+from swarm_ca.io.pacing import run_paced, stop_on_signals
 from swarm_ca.io.tracks.adsb import AdsbConfig, AdsbReceiver, adsb_from_report
 from swarm_ca.io.tracks.bridge import TrackPublisher
 from swarm_ca.io.tracks.scan import RejectionLog
@@ -222,10 +221,7 @@ async def run_gcs(
 ) -> int:
     """Run the ground station until ``stop`` is set (or SIGINT/SIGTERM); returns the status."""
     stop = stop or asyncio.Event()
-    loop = asyncio.get_running_loop()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        with contextlib.suppress(NotImplementedError, RuntimeError):
-            loop.add_signal_handler(sig, stop.set)
+    stop_on_signals(stop)
     view = None
     if config.view.enabled:
         from swarm_ca.gcs.operator import GcsView
@@ -272,22 +268,15 @@ async def run_gcs(
         config.fleet,
         "" if config.hub is None else f" (MAVLink hub {config.hub.url})",
     )
-    period_s = 1.0 / config.rate_hz
-    next_s = time.monotonic()
-    last_status = next_s
     try:
-        while not stop.is_set():
-            shell.step()
-            next_s += period_s
-            now = time.monotonic()
-            if now > next_s:
-                shell.counters.overruns += 1
-                next_s = now
-            if now - last_status >= status_every_s:
-                last_status = now
-                _status(shell)
-            with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(stop.wait(), timeout=max(next_s - now, 0.0))
+        await run_paced(
+            shell.step,
+            rate_hz=config.rate_hz,
+            stop=stop,
+            counters=shell.counters,
+            status=lambda: _status(shell),
+            status_every_s=status_every_s,
+        )
     finally:
         await shell.close()
         if view is not None:
