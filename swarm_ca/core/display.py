@@ -32,15 +32,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from swarm_ca.core.angles import TWO_PI
 from swarm_ca.core.avoidance import PlaneTrace
-from swarm_ca.core.fleet import AvoidanceFlags, Snapshot, evaluate
+from swarm_ca.core.fleet import AvoidanceFlags, Snapshot, evaluate, flag_row, target_ids
 from swarm_ca.core.params import AvoidanceParams
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
-
-_TWO_PI = 2.0 * math.pi
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,7 +140,7 @@ def active_cone_bounds(
     rows = np.array([aircraft.index_of(int(v)) for v in ids], dtype=np.int64)
     known = {} if flags is None else flags
     flag_rows = np.array(
-        [_flag_row(known.get(int(v), _FRESH)) for v in ids], dtype=np.int64
+        [flag_row(known.get(int(v), AvoidanceFlags())) for v in ids], dtype=np.int64
     ).reshape(-1, 6)
     ev = evaluate(snapshot, rows, flag_rows, params)
     conflict = np.asarray(ev.conflict, dtype=np.bool_)
@@ -150,11 +149,7 @@ def active_cone_bounds(
 
     listed = ev.listed
     kind = ev.pair_kind[listed]
-    target = ev.pair_target[listed]
-    partner_id = np.zeros(target.shape[0], dtype=np.int64)
-    is_aircraft = kind == 0
-    partner_id[is_aircraft] = aircraft.ids[target[is_aircraft]]
-    partner_id[~is_aircraft] = snapshot.tracks.ids[target[~is_aircraft]]
+    partner_id = target_ids(snapshot, ev)[listed]
     return ActiveCones(
         ids=ids,
         in_conflict=conflict,
@@ -166,13 +161,6 @@ def active_cone_bounds(
         partner_id=partner_id,
         partner_kind=kind.astype(np.int64),
     )
-
-
-_FRESH = AvoidanceFlags()
-
-
-def _flag_row(f: AvoidanceFlags) -> tuple[int, int, int, int, int, int]:
-    return (f.violation, f.evasion_h, f.evasion_v, f.bound_h, f.bound_v, f.sense)
 
 
 def _active_bounds(trace: PlaneTrace, conflict: BoolArray) -> tuple[FloatArray, FloatArray]:
@@ -188,8 +176,8 @@ def _active_bounds(trace: PlaneTrace, conflict: BoolArray) -> tuple[FloatArray, 
     seg, first = np.unique(cones.seg[hit], return_index=True)
     pick = hit[first]
     dn = cones.dn_rad[pick]
-    width = np.mod(cones.up_rad[pick] - dn, _TWO_PI)
-    dn_wrapped = np.mod(dn + math.pi, _TWO_PI) - math.pi
+    width = np.mod(cones.up_rad[pick] - dn, TWO_PI)
+    dn_wrapped = np.mod(dn + math.pi, TWO_PI) - math.pi
     dn_out[seg] = dn_wrapped
     up_out[seg] = dn_wrapped + width
     return dn_out, up_out

@@ -280,7 +280,8 @@ def _memory_from_rows(flags: IntArray, kestrel: FloatArray) -> AircraftMemory:
     return AircraftMemory(f, k[0], k[1], k[2])
 
 
-def _flag_rows(f: AvoidanceFlags) -> IntArray:
+def flag_row(f: AvoidanceFlags) -> IntArray:
+    """The memory row of published flags (violation, evasions, bounds, sense)."""
     return np.array(
         [f.violation, f.evasion_h, f.evasion_v, f.bound_h, f.bound_v, f.sense], dtype=np.int64
     )
@@ -637,7 +638,7 @@ def _safeguards(
     return out
 
 
-def _target_ids(snap: Snapshot, ev: Evaluation) -> IntArray:
+def target_ids(snap: Snapshot, ev: Evaluation) -> IntArray:
     """Vehicle or track id of every pair's intruder."""
     out = np.zeros(ev.pair_target.shape[0], dtype=np.int64)
     c = ev.pair_kind == 0
@@ -743,7 +744,7 @@ def fleet_step(
         velocity_setpoint_enu_mps=setpoint,
         flags=new_flags,
         partner_owner=ev.own[ev.pair_seg[partner]],
-        partner_id=_target_ids(snapshot, ev)[partner],
+        partner_id=target_ids(snapshot, ev)[partner],
         partner_kind=ev.pair_kind[partner],
         degenerate=degenerate,
     )
@@ -786,8 +787,8 @@ def decide_own(
             continue
         k = int(np.searchsorted(ac.ids, vid))
         if k < n and int(ac.ids[k]) == vid:
-            all_flags[k] = _flag_rows(f)
-    all_flags[own_row] = _flag_rows(memory.flags)
+            all_flags[k] = flag_row(f)
+    all_flags[own_row] = flag_row(memory.flags)
     own = np.array([own_row], dtype=np.int64)
     ev = evaluate(snapshot, own, all_flags[own], params)
 
@@ -821,7 +822,7 @@ def decide_own(
     course_rate, fpa_rate, accel, kestrel, setpoint, _ = _finish(
         snapshot, rows, conflict, course_rate, fpa_rate, accel, kestrel_prev, params
     )
-    ids = _target_ids(snapshot, ev)
+    ids = target_ids(snapshot, ev)
     coop = tuple(int(v) for v in ids[ev.listed & (ev.pair_kind == 0)])
     trk = tuple(int(v) for v in ids[ev.listed & (ev.pair_kind == 1)])
     flags = AvoidanceFlags(*(int(v) for v in new_flags[0]))
