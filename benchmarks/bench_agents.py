@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.vehicle.spawn import free_port
 from swarm_ca.agent.config import AgentConfig
 from swarm_ca.agent.group import AgentGroup
 from swarm_ca.agent.tick import CATEGORY, OwnReport
@@ -44,12 +45,6 @@ from swarm_ca.io.world import Origin
 FLEET = "bench"
 ORIGIN = Origin(39.78, -84.08, 300.0)
 RATE_HZ = 10.0
-
-
-def _free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _aircraft(vid: int, n_total: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -166,7 +161,7 @@ def main() -> int:
         Path(a.out).write_text(json.dumps(res))
         return 0
 
-    port = _free_tcp_port()
+    port = free_port(socket.SOCK_STREAM)
     endpoint = f"tcp/127.0.0.1:{port}"
     router = subprocess.Popen(
         [sys.executable, "-m", "swarm_ca.io.router", "--listen", endpoint],

@@ -24,7 +24,6 @@ import argparse
 import asyncio
 import json
 import os
-import selectors
 import signal
 import socket
 import subprocess
@@ -36,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.vehicle.spawn import free_port, read_line
 from swarm_ca.io.bus import ZenohBus
 from swarm_ca.io.bus_config import BusConfig
 from swarm_ca.io.inbox import Inbox, Snapshot
@@ -156,22 +156,6 @@ async def run_group(args: argparse.Namespace) -> dict[str, Any]:
 # ----------------------------------------------------------------------------- orchestration
 
 
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
-
-
-def read_line(process: subprocess.Popen[bytes], timeout_s: float) -> str:
-    assert process.stdout is not None
-    with selectors.DefaultSelector() as selector:
-        selector.register(process.stdout, selectors.EVENT_READ)
-        if not selector.select(timeout_s):
-            raise TimeoutError("no output from the router")
-    return process.stdout.readline().decode()
-
-
 def cpu_s(pid: int) -> float:
     """User + system CPU seconds of a live process, from /proc."""
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
@@ -195,7 +179,7 @@ def percentiles_ms(values_ns: Sequence[int]) -> str:
 
 def orchestrate(args: argparse.Namespace) -> int:
     load_before = os.getloadavg()[0]
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
     processes: list[subprocess.Popen[bytes]] = []
     try:
         router = subprocess.Popen(
@@ -203,7 +187,7 @@ def orchestrate(args: argparse.Namespace) -> int:
             stdout=subprocess.PIPE,
         )
         processes.append(router)
-        read_line(router, timeout_s=30.0)
+        read_line(router, 30.0, "the router")
         start_ns = time.time_ns() + int(args.startup_s * NS)
         sizes = [
             args.agents // args.groups + (g < args.agents % args.groups) for g in range(args.groups)

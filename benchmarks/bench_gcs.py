@@ -43,8 +43,6 @@ import json
 import math
 import os
 import platform
-import selectors
-import signal
 import socket
 import subprocess
 import sys
@@ -63,6 +61,8 @@ import numpy as np
 from traffic import SPEED_MAX_MPS, traffic
 
 import swarm_ca.gcs.tick as gcs_tick
+from sim.vehicle import spawn
+from sim.vehicle.spawn import read_line
 from swarm_ca.core import AvoidanceParams, FleetMemory, Snapshot, fleet_step
 from swarm_ca.core.spatial import pairs_within
 from swarm_ca.gcs.config import GcsConfig
@@ -96,31 +96,11 @@ PHASES = ("decode", "snapshot", "fleet_step", "core", "encode", "publish", "tick
 
 
 def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port: int = sock.getsockname()[1]
-        return port
+    return spawn.free_port(socket.SOCK_STREAM)
 
 
-def read_line(process: subprocess.Popen[str], timeout_s: float, what: str) -> str:
-    """The next line a child prints, or ``TimeoutError``."""
-    assert process.stdout is not None
-    with selectors.DefaultSelector() as selector:
-        selector.register(process.stdout, selectors.EVENT_READ)
-        if not selector.select(timeout_s):
-            raise TimeoutError(f"no output from {what} within {timeout_s:.0f} s")
-    return process.stdout.readline()
-
-
-def stop_child(process: subprocess.Popen[str], *, timeout_s: float = 10.0) -> None:
-    """SIGTERM one child (by its PID), then SIGKILL it if it lingers."""
-    if process.poll() is None:
-        os.kill(process.pid, signal.SIGTERM)
-        try:
-            process.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            os.kill(process.pid, signal.SIGKILL)
-            process.wait(timeout=timeout_s)
+def stop_child(process: subprocess.Popen[str]) -> None:
+    spawn.stop_process(process, timeout_s=10.0)
 
 
 def pct(values: list[float], q: float) -> float:

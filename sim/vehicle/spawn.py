@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Sequence
+from typing import Any
 
 
 def free_port(kind: int = socket.SOCK_DGRAM) -> int:
@@ -17,6 +18,28 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def stop_process(proc: subprocess.Popen[Any], *, timeout_s: float = 5.0) -> int | None:
+    """SIGTERM a child we started (by its PID), then SIGKILL it if it lingers; its exit status."""
+    if proc.poll() is None:
+        os.kill(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait(timeout_s)
+    return proc.returncode
+
+
+def read_line(proc: subprocess.Popen[Any], timeout_s: float, what: str) -> str:
+    """The next line a child prints on stdout (text or bytes), or ``TimeoutError``."""
+    assert proc.stdout is not None
+    ready, _, _ = select.select([proc.stdout], [], [], timeout_s)
+    if not ready:
+        raise TimeoutError(f"no output from {what} within {timeout_s:.0f} s")
+    line = proc.stdout.readline()
+    return line.decode() if isinstance(line, bytes) else str(line)
 
 
 class VehicleProcess:
@@ -61,17 +84,11 @@ class VehicleProcess:
         """SIGTERM this process (by PID), then SIGKILL if it lingers; its exit status."""
         if self.proc is None:
             return None
-        if self.proc.poll() is None:
-            os.kill(self.proc.pid, signal.SIGTERM)
-            try:
-                self.proc.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                os.kill(self.proc.pid, signal.SIGKILL)
-                self.proc.wait(timeout_s)
+        status = stop_process(self.proc, timeout_s=timeout_s)
         for stream in (self.proc.stdout, self.proc.stderr):
             if stream is not None:
                 stream.close()
-        return self.proc.returncode
+        return status
 
     def __enter__(self) -> VehicleProcess:
         return self.start()
