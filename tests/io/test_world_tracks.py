@@ -16,10 +16,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from sim import closed_loop
+from sim.closed_loop import HeadOn
 from sim.sensor import IDEAL, REALISTIC, Mount, SensorParams, SimulatedSensor
 from swarm_ca.core import AvoidanceParams, FleetMemory, Snapshot, Traffic, fleet_step
-from swarm_ca.io.keys import Category
-from swarm_ca.io.messages import Encoder, Track, TrackReport, VehicleState, decode
+from swarm_ca.io.messages import Encoder, Track, TrackReport, VehicleState
 from swarm_ca.io.world import (
     Origin,
     TrackPolicy,
@@ -420,136 +421,16 @@ def test_a_track_in_conflict_with_two_aircraft_does_not_couple_their_vertical_se
 
 
 # ------------------------------------------------------------------------------ closed loop
-DT_S = 0.1
-RADAR = Mount.ground((-600.0, 0.0, 0.0), boresight_az_deg=90.0)
-
-
-@dataclass(frozen=True, slots=True)
-class Encounter:
-    min_horizontal_m: float
-    dz_at_min_horizontal_m: float
-    min_slant_m: float
-    separation_lost: bool
-    """Some instant had horizontal < R and vertical < VO (true positions, exact per step)."""
-    suppressed_echoes: int
-
-
-def separation(rel: np.ndarray) -> tuple[float, float, float, bool]:
-    """Closest approach of relative positions (K, 3) that are linear between samples.
-
-    Returns the minimum horizontal range and the height difference there, the minimum slant
-    range, and whether the R0 x VO0 cylinder was entered at any instant.
-    """
-    a, b = rel[:-1], np.diff(rel, axis=0)
-    bb = np.einsum("ij,ij->i", b[:, :2], b[:, :2])
-    s = np.clip(-np.einsum("ij,ij->i", a[:, :2], b[:, :2]) / np.maximum(bb, 1e-12), 0.0, 1.0)
-    closest = a + s[:, None] * b
-    rh = np.hypot(closest[:, 0], closest[:, 1])
-    k = int(np.argmin(rh))
-    s3 = np.clip(
-        -np.einsum("ij,ij->i", a, b) / np.maximum(np.einsum("ij,ij->i", b, b), 1e-12), 0, 1
-    )
-    slant = np.linalg.norm(a + s3[:, None] * b, axis=1).min()
-    lost = False
-    for ai, bi, bbi in zip(a, b, bb, strict=True):
-        # Interval of s in [0, 1] with horizontal range < R (a quadratic in s) ...
-        qb = 2.0 * (ai[0] * bi[0] + ai[1] * bi[1])
-        qc = ai[0] ** 2 + ai[1] ** 2 - R0_M**2
-        if bbi == 0.0:
-            lo, hi = (0.0, 1.0) if qc < 0.0 else (1.0, 0.0)
-        else:
-            disc = qb * qb - 4.0 * bbi * qc
-            if disc <= 0.0:
-                continue
-            root = math.sqrt(disc)
-            lo, hi = (-qb - root) / (2.0 * bbi), (-qb + root) / (2.0 * bbi)
-        lo, hi = max(lo, 0.0), min(hi, 1.0)
-        if lo >= hi:
-            continue
-        # ... and within it, some height difference below VO (linear in s).
-        z_lo, z_hi = ai[2] + lo * bi[2], ai[2] + hi * bi[2]
-        min_dz = 0.0 if z_lo * z_hi <= 0.0 else min(abs(z_lo), abs(z_hi))
-        lost |= min_dz < VO0_M
-    return float(rh[k]), float(abs(closest[k, 2])), float(slant), lost
-
-
 @functools.cache
 def fly_head_on(
     seed: int, sensor: SensorParams, *, k_sigma: float, params: AvoidanceParams = PARAMS
-) -> Encounter:
-    """Own-ship 1 and a non-cooperative intruder head-on at 14 m/s each, same altitude.
-
-    A ground radar (``RADAR``) sees both (the own-ship as a cooperative target, whose echo rule 4
-    must suppress); its reports go through ``decode``, the latest one per sensor (as the
-    inbox keeps it) and the own state through ``build_snapshot``, then ``fleet_step`` at 10 Hz.
-    The own-ship flies its velocity setpoint through a first-order lag equal to the setpoint's
-    lead (``setpoint_lead_s``), so that it turns at the commanded rate (the thesis's ideal
-    kinematics through the setpoint form; adopting the setpoint at once would turn ten times
-    faster than commanded at 10 Hz).
-    """
-    own_pos, own_vel = np.array([0.0, -210.0, 50.0]), np.array([0.0, 14.0, 0.0])
-    intruder_pos0, intruder_vel = np.array([0.0, 210.0, 50.0]), np.array([0.0, -14.0, 0.0])
-    radar = SimulatedSensor(
-        sensor,
-        encoder=Encoder(sender_id=SENSOR_ID, session=1),
-        origin=ORIGIN,
-        rng=np.random.default_rng(seed),
-        start_ns=T0_NS,
-        mount=RADAR,
-        cooperative_ids=(1,),
-    )
-    policy = TrackPolicy(k_sigma=k_sigma)
-    memory = FleetMemory.empty()
-    reports: dict[int, TrackReport] = {}
-    rel, suppressed = [], 0
-    gain = 1.0 - math.exp(-DT_S / params.setpoint_lead_s)
-    step_vel = own_vel  # the velocity flown over the last step
-    for k in range(round(18.0 / DT_S) + 1):  # closest approach at 15 s
-        now = T0_NS + k * 100_000_000
-        while radar.next_scan_ns <= now:
-            t = radar.next_scan_ns
-            back_s = (now - t) * 1e-9  # the own-ship flew straight since the scan
-            intruder_pos = intruder_pos0 + intruder_vel * (t - T0_NS) * 1e-9
-            radar.scan(
-                t,
-                target_ids=[1, 7],
-                pos_enu_m=[own_pos - step_vel * back_s, intruder_pos],
-                vel_enu_mps=[step_vel, intruder_vel],
-            )
-        for release in radar.poll(now):
-            msg = decode(release.payload, category=Category.TRACK, key_id=SENSOR_ID)
-            assert isinstance(msg, TrackReport)
-            reports[SENSOR_ID] = msg
-        snap, table = build_snapshot(
-            {1: state(1, own_pos, own_vel, now)},
-            reports,
-            now_ns=now,
-            origin=ORIGIN,
-            max_age_s=MAX_AGE_S,
-            r_lat_m=R0_M,
-            vo_m=VO0_M,
-            policy=policy,
-        )
-        suppressed += table.suppressed
-        memory, dec = fleet_step(memory, snap, params)
-        rel.append(own_pos - (intruder_pos0 + intruder_vel * k * DT_S))
-        own_pos = own_pos + own_vel * DT_S
-        step_vel = own_vel
-        own_vel = own_vel + (dec.velocity_setpoint_enu_mps[0] - own_vel) * gain
-    min_h, dz, slant, lost = separation(np.array(rel))
-    return Encounter(min_h, dz, slant, lost, suppressed)
+) -> HeadOn:
+    """``sim.closed_loop``'s head-on through the world layer, cached per argument set."""
+    return closed_loop.fly_head_on(seed, sensor, k_sigma=k_sigma, params=params)
 
 
 SEEDS = range(8)
-EXACT_LATE = replace(
-    REALISTIC,
-    pos_sigma_h_m=0.0,
-    pos_sigma_v_m=0.0,
-    vel_sigma_h_mps=0.0,
-    vel_sigma_v_mps=0.0,
-    p_detect=1.0,
-    false_tracks_per_scan=0.0,
-)
+EXACT_LATE = closed_loop.LATE_ONLY
 
 
 def test_closed_loop_perfect_track_just_keeps_separation() -> None:
