@@ -677,6 +677,9 @@ def _publish_garbage(bus: ZenohBus, now_ns: int) -> None:
             enc({**raw, "lat_deg": 95.0, "sender_id": g + 3, "vehicle_id": g + 3}),
         ),
         (Category.STATE, 2, enc(good)),  # spoofed: sender 901 on vehicle 2's key
+        # ... and on a key nobody else publishes, so that vehicle 2's own states, which
+        # supersede the spoof there before a tick takes it, cannot hide every spoof.
+        (Category.STATE, g + 5, enc(good)),
         (Category.INTENT, g + 4, enc(good)),  # a state on an intent key
     ]
     for category, entity_id, payload in bad:

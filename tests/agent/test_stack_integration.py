@@ -46,15 +46,23 @@ def test_ideal_head_on_and_three_ship_keep_separation_through_the_stack(tmp_path
     for (a, b), (_, min_r, t_cpa, _) in pairs.items():
         assert min_r > 25.0, (a, b, min_r)
         assert 15.0 < t_cpa < 30.0, (a, b, t_cpa)
+    conflict_ticks = {}
     for vid in range(1, 6):
         res = replay(tmp_path / "logs" / f"agent-{vid}.tlog")
-        # Every decision of the live agent is reproduced from its log ...
+        # Every decision of the live agent is reproduced from its log, conflicts included
+        # (every aircraft the bus saw in conflict has conflict ticks in its log) ...
         assert res.ticks > 250
         assert res.mismatches == 0
-        assert res.conflict_ticks > 0
+        conflict_ticks[vid] = res.conflict_ticks
+        if demo.rec.conflict_t.get(vid):
+            assert res.conflict_ticks > 0, vid
         # ... and it rejected the bad input on every key kind while its loop ran on.
         for reason in ("malformed", "schema", "non_finite", "range", "key_mismatch", "wrong_kind"):
             assert res.rejected.get(reason, 0) > 10, (vid, res.rejected)
+    # Every encounter was avoided, by one aircraft of the pair or both (decentralised, one may
+    # open the miss distance before the other's cone ever holds its velocity).
+    for a, b in (("1", "2"), ("3", "4"), ("3", "5"), ("4", "5")):
+        assert conflict_ticks[int(a)] + conflict_ticks[int(b)] > 0, (a, b, conflict_ticks)
 
 
 def test_realistic_preset_separation_is_measured_and_reported(tmp_path: Path) -> None:
