@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
 from swarm_ca.core import (
@@ -53,6 +53,7 @@ def _one(
         ((50.0, 0.0, 0.0), (0.0, 0.0, 0.0), False),  # outside, at rest
         ((5.0, 0.0, 0.0), (100.0, 0.0, 0.0), True),  # inside now, leaving
         ((0.0, 0.0, 50.0), (0.0, 0.0, -5.0), True),  # straight down onto it
+        ((0.0, 0.0, 36.0), (0.0, 0.0, -0.125), True),  # ... however slowly (208 s)
     ],
 )
 def test_enters_cylinder_hand_computed(
@@ -61,9 +62,20 @@ def test_enters_cylinder_hand_computed(
     assert _one(rel_pos, rel_vel, 30.0, 10.0) == expected
 
 
-def _sampled(p: np.ndarray, w: np.ndarray, r: float, vo: float, t_max: float) -> tuple[bool, float]:
-    """Brute force: inside at some sampled t in [0, t_max]; and the smallest margin seen."""
-    t = np.linspace(0.0, t_max, 20001)
+def _sampled(p: np.ndarray, w: np.ndarray, r: float, vo: float) -> tuple[bool, float]:
+    """Brute force: inside at some sampled t >= 0; and the largest margin seen.
+
+    The samples span [0, T], T the first time after which the point is outside for good: it
+    has left the band |z| < vo once ``|w_z| t > |p_z| + vo`` and the circle once
+    ``|w_h| t > |p_h| + r``. Over that span every sample step moves the point less than
+    (|p_h| + r) / n horizontally and (|p_z| + vo) / n vertically, whatever the speeds.
+    """
+    w_h, w_z = np.hypot(w[0], w[1]), np.abs(w[2])
+    with np.errstate(divide="ignore", over="ignore"):  # at rest, or subnormal speeds
+        leave_h = (np.hypot(p[0], p[1]) + r) / w_h
+        leave_v = (np.abs(p[2]) + vo) / w_z
+    t_max = float(min(leave_h, leave_v))
+    t = np.linspace(0.0, t_max if math.isfinite(t_max) else 0.0, 20001)
     q = p[None, :] + t[:, None] * w[None, :]
     margin = np.minimum(r - np.hypot(q[:, 0], q[:, 1]), vo - np.abs(q[:, 2]))
     return bool(np.any(margin > 0.0)), float(np.max(margin))
@@ -74,12 +86,14 @@ def _sampled(p: np.ndarray, w: np.ndarray, r: float, vo: float, t_max: float) ->
     p=st.tuples(*(st.floats(-300.0, 300.0) for _ in range(2)), st.floats(-60.0, 60.0)),
     w=st.tuples(*(st.floats(-30.0, 30.0) for _ in range(2)), st.floats(-6.0, 6.0)),
 )
+# Found by CI: a descent so slow (208 s to the band) that a fixed 200 s horizon missed it.
+@example(p=(0.0, 0.0, 36.0), w=(0.0, 0.0, -0.125))
 def test_enters_cylinder_agrees_with_sampled_trajectories(
     p: tuple[float, float, float], w: tuple[float, float, float]
 ) -> None:
     pa, wa = np.array(p), np.array(w)
-    # Long enough to see every crossing of these boxes; away from grazing contacts.
-    inside, margin = _sampled(pa, wa, 30.0, 10.0, 200.0)
+    # Away from grazing contacts, where sampling cannot decide.
+    inside, margin = _sampled(pa, wa, 30.0, 10.0)
     assume(abs(margin) > 0.05)
     assert _one(p, w, 30.0, 10.0) == inside
 
