@@ -11,6 +11,7 @@ Cone lists are flat: cone i belongs to own-ship ``seg[i]``; ``seg`` is non-decre
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -49,6 +50,49 @@ class ConeList:
         return int(self.seg.shape[0])
 
 
+def segment_order(seg: IntArray, key: FloatArray) -> IntArray:
+    """Stable indirect sort by own-ship, then ``key``: exactly ``np.lexsort((key, seg))``.
+
+    ``np.lexsort`` runs a merge sort per key, which costs 10x numpy's default sort on the
+    cone counts of a fleet step (some thousands). For many non-negative finite keys the two keys are packed
+    into one float, ``seg * s + key`` with ``s`` a power of two above every key (exact in
+    ``seg * s``; the sum rounds monotonically, so the packed order never contradicts the
+    lexicographic one), and sorted with the default sort. That order is the stable one
+    exactly when the sorted packed keys are strictly increasing; otherwise (a tie, or keys
+    that rounding made equal) the merge sort decides.
+    """
+    n = key.shape[0]
+    if n >= _PACKED_SORT_MIN:
+        lo, hi = float(key.min()), float(key.max())
+        if lo >= 0.0 and math.isfinite(hi):
+            packed = seg * 2.0 ** math.ceil(math.log2(hi + 1.0)) + key
+            order = np.argsort(packed)
+            sorted_packed = packed[order]
+            if (sorted_packed[1:] > sorted_packed[:-1]).all():
+                return order
+    return np.lexsort((key, seg))
+
+
+def rank_order_desc_ties(key: FloatArray) -> IntArray:
+    """Indirect sort by ``key``, equal keys latest first: ``np.lexsort((-arange(n), key))``.
+
+    The default sort where the keys are distinct (then every sort agrees), the merge sort
+    otherwise; as :func:`segment_order`.
+    """
+    n = key.shape[0]
+    if n >= _PACKED_SORT_MIN:
+        order = np.argsort(key)
+        sorted_key = key[order]
+        if (sorted_key[1:] > sorted_key[:-1]).all():
+            return order
+    return np.lexsort((-np.arange(n), key))
+
+
+_PACKED_SORT_MIN = 512
+"""Below about this many cones ``np.lexsort`` is as fast (measured with ``timeit`` on random
+keys, numpy 2.4: 6.7 against 8.8 us at 256 cones, 58 against 18 us at 1024)."""
+
+
 def segment_counts(seg: IntArray, n_seg: int) -> IntArray:
     """Number of cones of each own-ship."""
     return np.bincount(seg, minlength=n_seg).astype(np.int64)
@@ -67,8 +111,7 @@ def sort_by_upper_bound(cones: ConeList, *, sort_rates: bool) -> ConeList:
     n = len(cones)
     if n == 0:
         return cones
-    up_p = wrap_pos(cones.up_rad)
-    order = np.lexsort((np.arange(n), up_p, cones.seg))
+    order = segment_order(cones.seg, wrap_pos(cones.up_rad))
     out = cones.take(order)
     if not sort_rates:
         out = replace(out, up_rate_radps=cones.up_rate_radps, dn_rate_radps=cones.dn_rate_radps)
@@ -117,13 +160,13 @@ def union_arcs(cones: ConeList, n_seg: int) -> Union:
     start = mod_2pi(cones.dn_rad)
     end = start + mod_2pi(cones.up_rad - cones.dn_rad)
     idx = np.arange(n)
-    order = np.lexsort((idx, start, cones.seg))
+    order = segment_order(cones.seg, start)
     s_o, e_o, g_o = start[order], end[order], cones.seg[order]
 
     # Running maximum of the end angle within each own-ship, on integer keys so that no
     # precision is lost: rank the ends (ties: the earlier cone ranks higher, so that a later
     # equal end is not a new maximum), then offset each own-ship's keys above the previous ones.
-    rank_order = np.lexsort((-idx, e_o))
+    rank_order = rank_order_desc_ties(e_o)
     rank = np.empty(n, dtype=np.int64)
     rank[rank_order] = idx
     base = g_o * n

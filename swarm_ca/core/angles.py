@@ -37,7 +37,7 @@ def wrap_pos(angle_rad: FloatArray) -> FloatArray:
     out = np.array(angle_rad, dtype=np.float64, copy=True)
     todo = (out < 0.0) & np.isfinite(out)
     while todo.any():
-        out[todo] += TWO_PI
+        np.add(out, TWO_PI, out=out, where=todo)
         todo = out < 0.0
     return out
 
@@ -47,7 +47,7 @@ def wrap_neg(angle_rad: FloatArray) -> FloatArray:
     out = np.array(angle_rad, dtype=np.float64, copy=True)
     todo = (out > 0.0) & np.isfinite(out)
     while todo.any():
-        out[todo] -= TWO_PI
+        np.subtract(out, TWO_PI, out=out, where=todo)
         todo = out > 0.0
     return out
 
@@ -62,9 +62,11 @@ def mod_2pi(angle_rad: FloatArray) -> FloatArray:
     q = x / TWO_PI
     nearest = np.rint(q)
     # Octave's test as written, |(q - n) / n| < eps for n != 0 (|a / b| is |a| / |b| exactly).
-    rel = np.divide(np.abs(q - nearest), np.abs(nearest), out=np.ones_like(q), where=nearest != 0.0)
+    # |q - n| < eps |n| decides the same: eps |n| is exact, and a quotient |q - n| / |n| that
+    # rounds up to eps would need |n| > 2**53, where q is an integer and q - n is 0.
+    near = np.abs(q - nearest) < _EPS * np.abs(nearest)
     out = x - TWO_PI * np.floor(q)
-    return np.where((rel < _EPS) | (x == 0.0), 0.0, out)
+    return np.where(near | (x == 0.0), 0.0, out)
 
 
 _EPS = float(np.finfo(np.float64).eps)

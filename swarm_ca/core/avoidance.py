@@ -211,12 +211,15 @@ def _decide_screened(
     is widened by a small margin, so it can only let through own-ships that then decide "clear".
     """
     n_pairs = seg.shape[0]
-    alpha, gamma = kin.own_course_rad, kin.own_fpa_rad
     beta, chi = kin.course_rad, kin.fpa_rad
-    h_o = kin.own_speed_mps * np.cos(gamma)
+    # Own-ship terms once per own-ship (they repeat on its pairs), the same values per pair.
+    own_row = np.minimum(np.searchsorted(seg, np.arange(n_seg)), n_pairs - 1)
+    alpha, gamma = kin.own_course_rad[own_row], kin.own_fpa_rad[own_row]
+    h_o_seg = kin.own_speed_mps[own_row] * np.cos(gamma)
+    h_o = h_o_seg[seg]
     h_f = kin.speed_mps * np.cos(chi)
-    dvx = h_f * np.cos(beta) - h_o * np.cos(alpha)
-    dvy = h_f * np.sin(beta) - h_o * np.sin(alpha)
+    dvx = h_f * np.cos(beta) - (h_o_seg * np.cos(alpha))[seg]
+    dvy = h_f * np.sin(beta) - (h_o_seg * np.sin(alpha))[seg]
     dx = kin.x_m - kin.own_x_m
     dy = kin.y_m - kin.own_y_m
     dz = kin.z_m - kin.own_z_m
@@ -243,10 +246,9 @@ def _decide_screened(
     pair_idx = np.arange(n_pairs)
     first_viol = np.full(n_seg, n_pairs, dtype=np.int64)
     np.minimum.at(first_viol, seg[viol], pair_idx[viol])
-    first_pair = np.minimum(np.searchsorted(seg, np.arange(n_seg)), n_pairs - 1)
     latched = flags.violation == 1
     has_pairs = np.bincount(seg, minlength=n_seg) > 0
-    violation_out = np.where(latched, has_pairs & viol[first_pair], first_viol < n_pairs).astype(
+    violation_out = np.where(latched, has_pairs & viol[own_row], first_viol < n_pairs).astype(
         np.int64
     )
 
@@ -720,11 +722,12 @@ def _choose(
         s = sign[seg]
         # Magnitude among the commands of the sum's sign; the first cone wins a tie (MATLAB).
         key = np.where(s * rate > 0.0, np.abs(rate), np.inf)
-        order = np.lexsort((np.arange(n), key, seg))
-        sorted_seg = seg[order]
-        first = np.concatenate(([True], sorted_seg[1:] != sorted_seg[:-1]))
-        pick = order[first]
-        ok = key[pick] < np.inf
-        out_rate[seg[pick[ok]]] = rate[pick[ok]]
-        out_along[seg[pick[ok]]] = along[pick[ok]]
+        best = np.full(n_seg, np.inf)
+        np.minimum.at(best, seg, key)
+        at_best = np.flatnonzero(key == best[seg])
+        pick = np.full(n_seg, n, dtype=np.int64)
+        np.minimum.at(pick, seg[at_best], at_best)
+        ok = np.flatnonzero(best < np.inf)
+        out_rate[ok] = rate[pick[ok]]
+        out_along[ok] = along[pick[ok]]
     return out_rate, out_along, sign != 0

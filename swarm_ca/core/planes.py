@@ -127,6 +127,10 @@ class _Common:
     vy_f: FloatArray
     vz_f: FloatArray
     nudot_over_nu: FloatArray
+    cos_alpha: FloatArray
+    sin_alpha: FloatArray
+    cos_gamma: FloatArray
+    cos_chi: FloatArray
 
     def take(self, rows: NDArray[np.int64]) -> _Common:
         """The terms of the pairs at ``rows``."""
@@ -170,6 +174,7 @@ def common_terms(k: PairKinematics) -> _Common:
     v_f = k.speed_mps
     cos_g = np.cos(gamma)
     cos_c = np.cos(chi)
+    cos_a, sin_a = np.cos(alpha), np.sin(alpha)
     dx = k.x_m - k.own_x_m
     dy = k.y_m - k.own_y_m
     intruder_term = np.divide(k.accel_mps2, v_f, out=np.zeros_like(v_f), where=v_f != 0.0)
@@ -182,13 +187,17 @@ def common_terms(k: PairKinematics) -> _Common:
         dy=dy,
         dz=k.z_m - k.own_z_m,
         rh=horizontal_range(dx, dy),
-        vx_o=v_o * np.cos(alpha) * cos_g,
-        vy_o=v_o * np.sin(alpha) * cos_g,
+        vx_o=v_o * cos_a * cos_g,
+        vy_o=v_o * sin_a * cos_g,
         vz_o=v_o * np.sin(gamma),
         vx_f=v_f * np.cos(beta) * cos_c,
         vy_f=v_f * np.sin(beta) * cos_c,
         vz_f=v_f * np.sin(chi),
         nudot_over_nu=k.own_accel_mps2 / v_o - intruder_term,
+        cos_alpha=cos_a,
+        sin_alpha=sin_a,
+        cos_gamma=cos_g,
+        cos_chi=cos_c,
     )
 
 
@@ -232,7 +241,7 @@ def horizontal_geometry(
         th_rad=th,
         th_rate_radps=th_dot,
         mu_rad=c.beta - th,
-        inv_nu=(k.speed_mps * np.cos(c.chi)) / (k.own_speed_mps * np.cos(c.gamma)),
+        inv_nu=(k.speed_mps * c.cos_chi) / (k.own_speed_mps * c.cos_gamma),
         p=p,
         mu_rate_radps=k.course_rate_radps - th_dot,
         nudot_over_nu_ps=c.nudot_over_nu,
@@ -260,7 +269,7 @@ def vertical_geometry(
     r_lat, vo = k.r_lat_m, k.vo_m
     dx, dy, dz, rh = c.dx, c.dy, c.dz, c.rh
     alpha, gamma, beta, chi = c.alpha, c.gamma, c.beta, c.chi
-    cos_a, sin_a = np.cos(alpha), np.sin(alpha)
+    cos_a, sin_a = c.cos_alpha, c.sin_alpha
     along_m = cos_a * dx + sin_a * dy
     phii = np.arctan2(dz, along_m)
     r_rv = np.sqrt(dz**2 + along_m**2)
@@ -274,8 +283,9 @@ def vertical_geometry(
     psi_v = phi_high - phi_low
     r_v = r_rv * np.sin(psi_v / 2.0)
     mid = phi_low + psi_v / 2.0
-    x_ccv = r_rv * np.abs(np.cos(mid)) * cos_a * np.sign(along_m)
-    y_ccv = r_rv * np.abs(np.cos(mid)) * sin_a * np.sign(along_m)
+    abs_cos_mid = np.abs(np.cos(mid))
+    x_ccv = r_rv * abs_cos_mid * cos_a * np.sign(along_m)
+    y_ccv = r_rv * abs_cos_mid * sin_a * np.sign(along_m)
     z_ccv = r_rv * np.sin(mid)
     phi = np.arctan2(z_ccv, cos_a * x_ccv + sin_a * y_ccv)
     v_f, v_o = k.speed_mps, k.own_speed_mps

@@ -14,7 +14,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarm_ca.core.aggregation import ConeList, union_arcs
+from swarm_ca.core.aggregation import ConeList, rank_order_desc_ties, segment_order, union_arcs
 from swarm_ca.core.angles import mod_2pi
 from swarm_ca.core.guidance import Bound, select_bound, tie_break
 
@@ -232,6 +232,20 @@ def test_union_arcs_of_several_own_ships_is_each_alone(segments: list[list[Arc]]
             assert got == _got(alone.cones, alone.full, 0)[0]
             assert got == want
     np.testing.assert_array_equal(u.cones.pair, np.arange(sum(map(len, segments))))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(arc_sets(max_size=7), min_size=6, max_size=14))
+def test_union_arcs_of_a_fleet_is_each_own_ship_alone(drawn: list[list[Arc]]) -> None:
+    # Enough cones (the drawn own-ships, 40 times over) for segment_order's packed sort.
+    segments = drawn * 40
+    u = union_arcs(_cone_list(segments), len(segments))
+    for k, arcs in enumerate(segments):
+        want, want_full = _expected(arcs)
+        got, got_full = _got(u.cones, u.full, k)
+        assert got_full == want_full
+        if not got_full:
+            assert got == want
 
 
 def test_union_arcs_own_ships_without_cones() -> None:
@@ -463,3 +477,51 @@ def test_tie_break_keeps_the_table_when_both_bounds_turn_the_same_hand() -> None
         assert _tie(chosen, 0.3, -0.3, 0.05, 0.05, vertical=False) == chosen
         assert _tie(chosen, 0.3, -0.3, -0.05, -0.05, vertical=False) == chosen
         assert _tie(chosen, 0.3, -0.3, 0.05, 0.05, vertical=True) == chosen
+
+
+# ------------------------------------------------------------------------------ the sorts
+@st.composite
+def sort_inputs(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray]:
+    """Own-ship numbers and keys around the size where segment_order packs its keys.
+
+    Keys spread over ranges where packing loses nothing or rounds neighbours together, with a
+    share of exact ties (and -0.0 beside 0.0), drawn through numpy from a hypothesis seed.
+    """
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    n = draw(st.integers(0, 1500))
+    key = rng.uniform(0.0, draw(st.sampled_from([1e-9, 1.0, 7.0, 6.3e5])), n)
+    tied = rng.random(n) < draw(st.sampled_from([0.0, 0.0, 0.002, 0.3]))
+    if n:
+        key[tied] = rng.choice(key, int(tied.sum()))
+        if draw(st.booleans()):
+            key[rng.integers(0, n, 2)] = [0.0, -0.0]
+    seg = np.sort(rng.integers(0, draw(st.sampled_from([1, 10, 4000])), n))
+    return seg, key
+
+
+@PROPERTY
+@given(sort_inputs())
+def test_segment_order_is_lexsort(inputs: tuple[np.ndarray, np.ndarray]) -> None:
+    seg, key = inputs
+    np.testing.assert_array_equal(segment_order(seg, key), np.lexsort((key, seg)))
+
+
+def test_segment_order_falls_back_on_what_it_cannot_pack() -> None:
+    rng = np.random.default_rng(3)
+    seg = np.sort(rng.integers(0, 50, 800))
+    for bad in (-1e-300, np.nan, np.inf):
+        key = rng.uniform(0.0, 7.0, 800)
+        key[rng.integers(0, 800, 5)] = bad
+        np.testing.assert_array_equal(segment_order(seg, key), np.lexsort((key, seg)))
+    # Distinct keys that the packing rounds together: 2**-40 apart near 8, segments near 4000.
+    key = 7.0 + np.arange(800) * 2.0**-40
+    seg = np.full(800, 4000)
+    np.testing.assert_array_equal(segment_order(seg, key), np.arange(800))
+
+
+@PROPERTY
+@given(sort_inputs(), st.booleans())
+def test_rank_order_desc_ties_is_lexsort(inputs: tuple[np.ndarray, np.ndarray], neg: bool) -> None:
+    key = -inputs[1] if neg else inputs[1]
+    want = np.lexsort((-np.arange(key.shape[0]), key))
+    np.testing.assert_array_equal(rank_order_desc_ties(key), want)
