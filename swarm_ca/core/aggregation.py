@@ -54,12 +54,12 @@ def segment_order(seg: IntArray, key: FloatArray) -> IntArray:
     """Stable indirect sort by own-ship, then ``key``: exactly ``np.lexsort((key, seg))``.
 
     ``np.lexsort`` runs a merge sort per key, which costs 10x numpy's default sort on the
-    cone counts of a fleet step (some thousands). For many non-negative finite keys the two keys are packed
-    into one float, ``seg * s + key`` with ``s`` a power of two above every key (exact in
-    ``seg * s``; the sum rounds monotonically, so the packed order never contradicts the
-    lexicographic one), and sorted with the default sort. That order is the stable one
-    exactly when the sorted packed keys are strictly increasing; otherwise (a tie, or keys
-    that rounding made equal) the merge sort decides.
+    cone counts of a fleet step (some thousands). For many non-negative finite keys the two
+    keys are packed into one float, ``seg * s + key`` with ``s`` a power of two above every
+    key (exact in ``seg * s``; the sum rounds monotonically, so the packed order never
+    contradicts the lexicographic one), and sorted with the default sort. That order is the
+    stable one exactly when the sorted packed keys are strictly increasing; otherwise (a
+    tie, or keys that rounding made equal) the merge sort decides.
     """
     n = key.shape[0]
     if n >= _PACKED_SORT_MIN:
