@@ -41,7 +41,7 @@ from swarm_ca.core.aggregation import (
     union_arcs,
 )
 from swarm_ca.core.angles import TWO_PI, wrap_mpi2pi
-from swarm_ca.core.cones import Cones, cone_bounds
+from swarm_ca.core.cones import Cones, cone_bounds, heading_may_collide
 from swarm_ca.core.corrections import Corrections
 from swarm_ca.core.guidance import heading_inside, pn_command, select_bound, tie_break
 from swarm_ca.core.planes import (
@@ -86,6 +86,13 @@ class GuidanceOptions:
     """With ``skip_clear``: also skip own-ships whose cones that contain the heading all belong
     to intruders at least this far (the DMAX gate, CORRECTIONS K4, would cancel their command).
     Their decision before the gate then reads "clear"; after the gate it is unchanged."""
+    gate_screen: bool = False
+    """With ``screen_range_m``, for a caller that applies the DMAX gate with this range (a
+    command is kept only if one intruder that close is listed in both planes): skip every
+    own-ship that no single intruder within the range threatens in both planes (its cone
+    contains the heading, or the own-ship is inside its circle or rectangle), latched evasion
+    or not. Their decision before the gate then reads "clear"; after the gate it is
+    unchanged."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -210,6 +217,9 @@ def _decide_screened(
     which the exact cone (K10) reproduces in every branch (CORRECTIONS K10 evidence). The test
     is widened by a small margin, so it can only let through own-ships that then decide "clear".
     """
+    if not (corr.k10_exact_slow_cone and corr.k14_exact_union):
+        # The cone-free tests are exact for the exact cone and the union only.
+        return _decide(kin, seg, n_seg, flags, corr, opts)
     n_pairs = seg.shape[0]
     beta, chi = kin.course_rad, kin.fpa_rad
     # Own-ship terms once per own-ship (they repeat on its pairs), the same values per pair.
@@ -237,7 +247,16 @@ def _decide_screened(
     hit |= inside_circle
     if opts.screen_range_m is not None:
         hit &= r < opts.screen_range_m
-    candidate = (flags.evasion_h == 1) | (np.bincount(seg[hit], minlength=n_seg) > 0)
+    if not opts.gate_screen or opts.screen_range_m is None:
+        candidate = (flags.evasion_h == 1) | (np.bincount(seg[hit], minlength=n_seg) > 0)
+    else:
+        # The gate needs one intruder within the range listed in both planes; being listed in
+        # a plane needs its cone to contain the heading or the own-ship inside its circle
+        # (rectangle). A latched evasion alone lists nobody, so it does not make a candidate.
+        rows_h = np.flatnonzero(hit)
+        joint = np.zeros(n_pairs, dtype=np.bool_)
+        joint[rows_h] = _vertical_hit(kin.take(rows_h), corr, gamma[seg[rows_h]])
+        candidate = np.bincount(seg[joint], minlength=n_seg) > 0
     if candidate.all():
         return _decide(kin, seg, n_seg, flags, corr, opts)
 
@@ -302,6 +321,20 @@ def _decide_screened(
 
 _SCREEN_TOL = 1e-9
 _A = TypeVar("_A", FloatArray, IntArray, BoolArray)
+
+
+def _vertical_hit(kin: PairKinematics, corr: Corrections, fpa_rad: FloatArray) -> BoolArray:
+    """Per pair: the vertical cone may contain the flight-path angle, or no cone is usable.
+
+    Decided without the cone (:func:`~swarm_ca.core.cones.heading_may_collide` with the
+    plane's inputs and eta = gamma - phi), as the horizontal screen; the own-ship inside the
+    rectangle counts as a hit.
+    """
+    vgeo = vertical_geometry(kin, corr)
+    hit = heading_may_collide(
+        vgeo.mu_v_rad, vgeo.inv_nu_v, vgeo.p_v, fpa_rad - vgeo.phi_rad, rel_tol=_SCREEN_TOL
+    )
+    return np.asarray(hit | vgeo.inside_rectangle, dtype=np.bool_)
 
 
 def _renumber(trace: PlaneTrace, segs: IntArray, rows: IntArray, n_pairs: int) -> PlaneTrace:

@@ -185,6 +185,33 @@ def cone_bounds(
     return Cones(up, dn, up_dot, dn_dot, count, full_circle, defined)
 
 
+def heading_may_collide(
+    mu_rad: FloatArray,
+    inv_nu: FloatArray,
+    p: FloatArray,
+    heading_rad: FloatArray,
+    *,
+    rel_tol: float,
+) -> BoolArray:
+    """Per intruder: the own heading (relative to the line of sight) may lie in the cone.
+
+    The cone without the cone: in the line-of-sight frame, own speed 1, the intruder's velocity
+    relative to the own-ship is w = inv_nu (cos mu, sin mu) - (cos eta, sin eta); it carries the
+    intruder into the circle of half-angle atan(p) about the line of sight iff w_x < 0 and
+    w_y^2 <= p^2 w_x^2. With ``exact_slow_ownship`` (CORRECTIONS K10) the pieces of
+    :func:`collision_cone` that the decision keeps (wider than 1e-4 rad) contain eta exactly
+    there, or its cone is the full circle (tests/core/test_cones.py). The test is widened by
+    ``rel_tol`` so that rounding cannot turn a heading in a cone into a miss; non-finite inputs
+    count as hits.
+    """
+    wx = inv_nu * np.cos(mu_rad) - np.cos(heading_rad)
+    wy = inv_nu * np.sin(mu_rad) - np.sin(heading_rad)
+    tol = rel_tol * (1.0 + np.abs(inv_nu))
+    hit = (wx <= tol) & (wy * wy <= p * p * wx * wx * (1.0 + 1e3 * rel_tol) + tol * tol)
+    unknown = ~(np.isfinite(wx) & np.isfinite(wy) & np.isfinite(p))
+    return np.asarray(hit | unknown, dtype=np.bool_)
+
+
 @dataclass(frozen=True, slots=True)
 class _HalfCone:
     up: FloatArray

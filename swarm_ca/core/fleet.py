@@ -394,6 +394,7 @@ def _guidance(params: AvoidanceParams) -> GuidanceOptions:
         tie_rel_tol=params.tie_rel_tol if params.tie_rule else None,
         skip_clear=True,
         screen_range_m=params.dmax_m,
+        gate_screen=params.gate_screen,
     )
 
 

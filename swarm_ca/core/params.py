@@ -88,6 +88,13 @@ class AvoidanceParams:
     path_speed_rule : bool
         No slowdown while an intruder's path crosses the own-ship's protected volume where it
         is (rule 10).
+    gate_screen : bool
+        Speed only, the commands unchanged: skip, before their cones are built, the own-ships
+        that the DMAX gate (rule 7) would clear because no single intruder closer than DMAX
+        threatens them in both planes (tested without the cones). Their ``evaluate`` decisions
+        before the gate then read "clear"; off, those are computed in full as the corrected
+        ``cc_pn_aa`` computes them. About a third of the centralised step at N = 1000
+        (``benchmarks/bench_core.py``).
 
     Notes
     -----
@@ -120,6 +127,7 @@ class AvoidanceParams:
     escape_fpa_rad: float = 0.35
     latch_hold_margin: float | None = 1.0
     path_speed_rule: bool = True
+    gate_screen: bool = True
 
     def __post_init__(self) -> None:
         for name in _SWITCHES:
@@ -176,6 +184,7 @@ class AvoidanceParams:
             escape_rule=False,
             latch_hold_margin=None,
             path_speed_rule=False,
+            gate_screen=False,
         )
         return replace(base, **overrides)
 
@@ -215,4 +224,4 @@ class AvoidanceParams:
         return cls(**kw)
 
 
-_SWITCHES = ("tie_rule", "min_speed_rule", "escape_rule", "path_speed_rule")
+_SWITCHES = ("tie_rule", "min_speed_rule", "escape_rule", "path_speed_rule", "gate_screen")

@@ -278,6 +278,103 @@ def test_decide_own_agrees_with_fleet_step_through_escapes_and_holds() -> None:
     assert holds > 0
 
 
+def _unscreened(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Make fleet_step decide every own-ship in full (no clear screen)."""
+    guidance = fleet_module._guidance
+    monkeypatch.setattr(fleet_module, "_guidance", lambda p: replace(guidance(p), skip_clear=False))
+
+
+def _assert_same_fleet_decision(a: FleetDecision, b: FleetDecision) -> None:
+    for name in (
+        "in_conflict",
+        "violation",
+        "flags",
+        "course_rate_radps",
+        "fpa_rate_radps",
+        "accel_mps2",
+        "kestrel",
+        "velocity_setpoint_enu_mps",
+        "partner_owner",
+        "partner_id",
+        "partner_kind",
+    ):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_clear_screen_decides_as_the_full_decision(
+    monkeypatch: pytest.MonkeyPatch, seed: int
+) -> None:
+    # The screen skips own-ships that no single intruder within DMAX threatens in both planes
+    # (GuidanceOptions.screen_range_m). Bit for bit the same fleet decisions as deciding every
+    # own-ship in full: random scenes with arbitrary memories, and encounters flown tick by tick
+    # (latched bounds and senses, noisy widened tracks, equal speeds as in a formation).
+    rng = np.random.default_rng(100 + seed)
+    runs: list[tuple[FleetMemory, Snapshot]] = []
+    for _ in range(30):
+        snap = random_snapshot(rng, int(rng.integers(2, 25)), int(rng.integers(0, 6)))
+        runs.append((random_memory(rng, snap.aircraft.ids), snap))
+    screened = [fleet_step(m, s, DEFAULT) for m, s in runs]
+    encounters = []
+    for k in range(4):
+        truth = random_snapshot(rng, 12, 3, meet_in_s=float(rng.uniform(8.0, 25.0)))
+        if k % 2:
+            a = truth.aircraft
+            truth = Snapshot(
+                Traffic.create(a.ids, a.pos_enu_m, np.full(len(a), 14.0), a.course_rad),
+                truth.tracks,
+            )
+        encounters.append((truth, np.random.default_rng(seed * 10 + k)))
+
+    def fly(truth: Snapshot, noise: np.random.Generator) -> list[tuple[Snapshot, FleetDecision]]:
+        memory, out = FleetMemory.empty(), []
+        for _ in range(100):
+            snap = _noisy(truth, noise)
+            memory, fd = fleet_step(memory, snap, DEFAULT)
+            out.append((snap, fd))
+            truth = propagate(truth, fd, DT_S)
+        return out
+
+    flown = [fly(t, np.random.default_rng(seed * 10 + k)) for k, (t, _) in enumerate(encounters)]
+    _unscreened(monkeypatch)
+    conflicts = 0
+    for (m, s), (_, a) in zip(runs, screened, strict=True):
+        _, b = fleet_step(m, s, DEFAULT)
+        _assert_same_fleet_decision(a, b)
+        conflicts += int(a.in_conflict.sum())
+    for ticks in flown:
+        # Replay each encounter's inputs unscreened from the same memory chain.
+        memory = FleetMemory.empty()
+        for snap, a in ticks:
+            memory, b = fleet_step(memory, snap, DEFAULT)
+            _assert_same_fleet_decision(a, b)
+            conflicts += int(a.in_conflict.sum())
+    assert conflicts > 0
+
+
+def test_the_gate_screen_is_a_switch_that_only_changes_the_decisions_before_the_gate() -> None:
+    # Random scenes with arbitrary memories (latched evasions among them): screened, some
+    # own-ships' decisions before the gate read "clear" where in full they are in conflict
+    # (the gate then clears them); every output after the gate agrees.
+    assert AvoidanceParams.options_off().gate_screen is False
+    assert AvoidanceParams.from_mapping({"gate_screen": False}).gate_screen is False
+    with pytest.raises(ValueError, match="gate_screen"):
+        AvoidanceParams(gate_screen=1)  # type: ignore[arg-type]
+    rng = np.random.default_rng(7)
+    differs = 0
+    for _ in range(40):
+        snap = random_snapshot(rng, 16, 3)
+        memory = random_memory(rng, snap.aircraft.ids)
+        flags, _ = memory.aligned(snap.aircraft.ids)
+        rows = np.arange(len(snap.aircraft))
+        on = evaluate(snap, rows, flags, DEFAULT)
+        off = evaluate(snap, rows, flags, replace(DEFAULT, gate_screen=False))
+        for name in ("conflict", "course_rate", "fpa_rate", "accel", "flags", "listed"):
+            np.testing.assert_array_equal(getattr(on, name), getattr(off, name), err_msg=name)
+        differs += int((on.decisions.conflict != off.decisions.conflict).sum())
+    assert differs > 0  # the screen did skip own-ships that the gate then cleared
+
+
 def test_the_clear_screen_decides_as_the_full_decision_at_the_volume_boundary(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
@@ -294,8 +391,7 @@ def test_the_clear_screen_decides_as_the_full_decision_at_the_volume_boundary(
         courses = rng.uniform(-3.0, 3.0, 2)
         scenes.append(Snapshot.of(Traffic.create([1, 2], pos, [14.0, 12.0], courses)))
     screened = [fleet_step(FleetMemory.empty(), s, params)[1] for s in scenes]
-    guidance = fleet_module._guidance
-    monkeypatch.setattr(fleet_module, "_guidance", lambda p: replace(guidance(p), skip_clear=False))
+    _unscreened(monkeypatch)
     violations = 0
     for snap, a in zip(scenes, screened, strict=True):
         _, b = fleet_step(FleetMemory.empty(), snap, params)
