@@ -135,13 +135,30 @@ def coordinate_vertical(
         np.lexsort((order_key[grouped], latched[grouped] == 0, label[grouped]))
     ].tolist()
     group_of = label[grouped].tolist()
-    bounds = [k for k in range(1, len(grouped)) if group_of[k] != group_of[k - 1]]
-    for lo, hi in zip([0, *bounds], [*bounds, len(grouped)], strict=True):
-        members = grouped[lo:hi]
-        for a, primary in enumerate(members[:-1]):
-            for other in members[a + 1 :]:
-                if sense[other] == sense[primary] and latched[other] == 0:
-                    sense[other] = -sense[other]
-                    cmd[other] = -cmd[other]
-    sense = np.where(in_conflict, sense, 0)
-    return Coordination(cmd, sense.astype(np.int64), label)
+    sense_l, latched_l, cmd_l = sense.tolist(), latched.tolist(), cmd.tolist()
+    # Rule 4 in one pass per group. The primaries before a member have their final senses; an
+    # unlatched member with a sense flips at each one equal to its current sense, so after any
+    # non-zero primary its sense is that primary's opposite: its final sense is the opposite of
+    # the last non-zero primary's (its own if there is none), its command flipped as often
+    # (the sign of final over initial sense). A member without a sense "flips" (0 to 0, the
+    # command's zero changing sign) at every primary without one. The same as visiting every
+    # pair in order (tests/core/test_coordination.py), in O(members).
+    last_nonzero, zeros_before = 0, 0
+    for k, member in enumerate(grouped):
+        if k and group_of[k] != group_of[k - 1]:
+            last_nonzero, zeros_before = 0, 0
+        s0 = sense_l[member]
+        if latched_l[member] == 0:
+            if s0 != 0:
+                final = -last_nonzero if last_nonzero != 0 else s0
+                if final != s0:
+                    cmd_l[member] = -cmd_l[member]
+                sense_l[member] = final
+            elif zeros_before % 2:
+                cmd_l[member] = -cmd_l[member]
+        if sense_l[member] != 0:
+            last_nonzero = sense_l[member]
+        else:
+            zeros_before += 1
+    sense = np.where(in_conflict, np.array(sense_l, dtype=np.int64), 0)
+    return Coordination(np.array(cmd_l, dtype=np.float64), sense.astype(np.int64), label)

@@ -192,6 +192,45 @@ def test_production_rule_matches_its_rules_block(graph: tuple) -> None:
     assert sense == want_sense
 
 
+@st.composite
+def large_clusters(draw: st.DrawFn) -> tuple[list[int], list[bool], list[float], list, list]:
+    """Up to 60 aircraft, mostly in conflict, in a few dense clusters.
+
+    Zero commands of both signs, and many zero and latched senses.
+    """
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    n = draw(st.integers(0, 60))
+    ids = (rng.permutation(10 * n + 1)[:n] + 1).tolist()
+    in_conflict = (rng.random(n) < 0.85).tolist()
+    cmd = rng.normal(0.0, 0.1, n)
+    cmd[rng.random(n) < 0.3] = 0.0
+    cmd[rng.random(n) < 0.15] = -0.0
+    group = rng.integers(0, max(1, n // 15), n)
+    edges = [
+        (int(a), int(b))
+        for a in range(n)
+        for b in range(n)
+        if a != b and group[a] == group[b] and rng.random() < 0.2
+    ]
+    latched = rng.choice([0, 0, 0, 1, -1], n).tolist()
+    return ids, in_conflict, cmd.tolist(), edges, latched
+
+
+@settings(max_examples=100, deadline=None)
+@given(large_clusters())
+def test_production_rule_matches_its_rules_block_bit_for_bit_in_large_clusters(
+    graph: tuple,
+) -> None:
+    # One pass per cluster against the listing's visit of every pair: the same senses, and
+    # the same commands down to the sign of a zero.
+    ids, in_conflict, cmd, edges, latched = graph
+    fpa, sense, _ = _coordinate(ids, in_conflict, cmd, edges, latched)
+    want_fpa, want_sense = production_rule(ids, in_conflict, cmd, edges, latched)
+    assert [math.copysign(1.0, v) for v in fpa] == [math.copysign(1.0, v) for v in want_fpa]
+    assert fpa == want_fpa
+    assert sense == want_sense
+
+
 @PROPERTY
 @given(conflict_graphs())
 def test_final_sense_follows_from_own_command_and_lower_ids(graph: tuple) -> None:
