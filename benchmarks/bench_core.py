@@ -93,15 +93,17 @@ def bench_fleet(quick: bool) -> None:
     print("\n## Centralised step, ~5 neighbours within DMAX per aircraft (production layer)")
     print(
         "| N | pairs in prune radius | fleet_step [ms] | per aircraft [us] | "
-        "baseline without spatial index [ms] |"
+        "same without the gate screen [ms] | baseline without spatial index [ms] |"
     )
-    print("|---:|---:|---:|---:|---:|")
+    print("|---:|---:|---:|---:|---:|---:|")
     params = AvoidanceParams()
+    unscreened = AvoidanceParams(gate_screen=False)
     brute = AvoidanceParams(prune_radius_m=None)
     for n in (10, 100, 500, 1000, 2000) if not quick else (10, 1000, 2000):
         snap = Snapshot.of(traffic(n))
         reps = 5 if n >= 1000 else 15
         t = timed(lambda s=snap: fleet_step(FleetMemory.empty(), s, params), repeat=reps)
+        t_u = timed(lambda s=snap: fleet_step(FleetMemory.empty(), s, unscreened), repeat=reps)
         ev = evaluate(snap, np.arange(n), np.zeros((n, 6), np.int64), params)
         t_brute = "(not run: O(N^2))"
         if n <= 500:
@@ -109,7 +111,23 @@ def bench_fleet(quick: bool) -> None:
                 lambda s=snap: fleet_step(FleetMemory.empty(), s, brute), repeat=3, warmup=1
             )
             t_brute = f"{t_b * 1e3:.1f}"
-        print(f"| {n} | {ev.pair_seg.shape[0]} | {t * 1e3:.2f} | {t / n * 1e6:.1f} | {t_brute} |")
+        print(
+            f"| {n} | {ev.pair_seg.shape[0]} | {t * 1e3:.2f} | {t / n * 1e6:.1f} | "
+            f"{t_u * 1e3:.2f} | {t_brute} |"
+        )
+
+    print("\n## Centralised step in a dense swarm, ~32 neighbours within DMAX per aircraft")
+    print("| N | pairs in prune radius | fleet_step [ms] | per aircraft [us] | in conflict |")
+    print("|---:|---:|---:|---:|---:|")
+    for n in (100, 1000) if not quick else (1000,):
+        snap = Snapshot.of(traffic(n, neighbours=32.0))
+        t = timed(lambda s=snap: fleet_step(FleetMemory.empty(), s, params), repeat=5)
+        ev = evaluate(snap, np.arange(n), np.zeros((n, 6), np.int64), params)
+        _, fd = fleet_step(FleetMemory.empty(), snap, params)
+        print(
+            f"| {n} | {ev.pair_seg.shape[0]} | {t * 1e3:.2f} | {t / n * 1e6:.1f} | "
+            f"{int(fd.in_conflict.sum())} |"
+        )
 
 
 _OCTAVE_SCRIPT = r"""

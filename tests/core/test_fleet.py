@@ -342,6 +342,7 @@ def test_the_clear_screen_decides_as_the_full_decision(
         _, b = fleet_step(m, s, DEFAULT)
         _assert_same_fleet_decision(a, b)
         conflicts += int(a.in_conflict.sum())
+    escapes = holds = 0
     for ticks in flown:
         # Replay each encounter's inputs unscreened from the same memory chain.
         memory = FleetMemory.empty()
@@ -349,7 +350,11 @@ def test_the_clear_screen_decides_as_the_full_decision(
             memory, b = fleet_step(memory, snap, DEFAULT)
             _assert_same_fleet_decision(a, b)
             conflicts += int(a.in_conflict.sum())
+            escapes += int((a.violation & a.in_conflict).sum())
+            holds += int((~a.in_conflict & (a.flags[:, 5] != 0)).sum())
     assert conflicts > 0
+    assert escapes > 0  # rule 8 and rule 9 ran on screened and full decisions alike
+    assert holds > 0
 
 
 def test_the_gate_screen_is_a_switch_that_only_changes_the_decisions_before_the_gate() -> None:
