@@ -6,7 +6,6 @@ from swarm_ca.io.autopilot import (
     AvoidanceChanged,
     AvoidanceMachine,
     AvoidanceState,
-    ClearHysteresis,
     ModeChanged,
     ModeSource,
 )
@@ -147,14 +146,3 @@ def test_takeover_modes_are_configurable() -> None:
     m.on_mode(0.0, "LOITER")
     assert m.enter(1.0, armed=True) is None
     assert m.handback_mode == "LOITER"
-
-
-def test_clear_hysteresis() -> None:
-    h = ClearHysteresis(clear_for_s=2.0)
-    assert not h.update(False, 0.0)
-    assert h.update(True, 1.0)
-    assert h.update(False, 1.5)
-    assert h.update(True, 2.0)  # conflict again: the clock restarts
-    assert h.update(False, 3.0)
-    assert h.update(False, 4.9)
-    assert not h.update(False, 5.0)

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING
 
-from swarm_ca.io.autopilot.avoidance import AvoidanceMachine, ClearHysteresis
+from swarm_ca.io.autopilot.avoidance import AvoidanceMachine
 from swarm_ca.io.autopilot.clock import BootClock, Clock, ManualClock, MonotonicClock
 from swarm_ca.io.autopilot.fake import FakeAutopilotLink
 from swarm_ca.io.autopilot.link import AutopilotLink
@@ -119,7 +119,6 @@ __all__ = [
     "AvoidanceOutcome",
     "AvoidanceState",
     "BootClock",
-    "ClearHysteresis",
     "Clock",
     "CommandRejected",
     "FakeAutopilotLink",

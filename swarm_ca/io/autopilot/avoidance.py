@@ -26,8 +26,7 @@ Rules (DESIGN.md §5; thesis NAV -> MANUAL -> NAV):
    requested (RETURNING); a HEARTBEAT showing it returns to IDLE. A refused or unanswered
    hand-back returns to IDLE with the reason (the vehicle stays in its guided mode, where the
    autopilot's own timeouts stop or loiter it). The hysteresis before ``end`` is the caller's
-   (it knows the conflict): the shells use :func:`swarm_ca.io.encounter.hold_step`;
-   :class:`ClearHysteresis` is a plain time hysteresis for simpler callers.
+   (it knows the conflict): the shells use :func:`swarm_ca.io.encounter.hold_step`.
 7. Mode changes are attributed: to US when the new mode is the one last requested by the link
    (within ``attribution_window_s`` of the request), otherwise to OTHER.
 """
@@ -179,28 +178,3 @@ class AvoidanceMachine:
         self.state = state
         self.last_reason = reason
         self.events.append(AvoidanceChanged(self.vehicle_id, state, previous, reason, now_s))
-
-
-class ClearHysteresis:
-    """Hand back only after the conflict has been clear for ``clear_for_s`` (caller-side).
-
-    ``update(in_conflict, now_s)`` returns whether avoidance should be on.
-    """
-
-    def __init__(self, *, clear_for_s: float = 2.0) -> None:
-        self.clear_for_s = clear_for_s
-        self._clear_since_s: float | None = None
-        self.avoiding = False
-
-    def update(self, in_conflict: bool, now_s: float) -> bool:
-        """Whether avoidance should be on after this observation."""
-        if in_conflict:
-            self.avoiding = True
-            self._clear_since_s = None
-        elif self.avoiding:
-            if self._clear_since_s is None:
-                self._clear_since_s = now_s
-            if now_s - self._clear_since_s >= self.clear_for_s:
-                self.avoiding = False
-                self._clear_since_s = None
-        return self.avoiding
