@@ -28,6 +28,7 @@ from swarm_ca.io.keys import Category, alive_key, track_key
 from swarm_ca.io.messages import Track, TrackReport, decode
 from swarm_ca.io.tracks.bridge import (
     ConfigError,
+    MavlinkInput,
     TrackPublisher,
     check_mavlink_url,
     main,
@@ -368,3 +369,30 @@ def test_remote_id_datagrams_reach_the_bus_and_garbage_is_counted(
     # Rate-limited: one warning line per --report-every-s at most, not one per datagram.
     warnings = [line for line in bridge.stderr().splitlines() if "rejected" in line]
     assert 1 <= len(warnings) < rejected["malformed"]
+
+
+class _FailingTransport:
+    def read(self) -> bytes:
+        raise OSError("device disconnected")
+
+
+def test_mavlink_read_errors_are_counted_and_said_without_stopping(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    # A connection whose reads fail (a serial port unplugged): every failure is counted, the
+    # first is logged with its cause, the next 999 are not (one per poll would flood the log).
+    link = MavlinkInput(f"udpin:127.0.0.1:{free_udp_port()}", lambda data, t: None)
+    try:
+        real, link._transport = link._transport, _FailingTransport()  # type: ignore[assignment]
+        with caplog.at_level("WARNING", logger="swarm_ca.bridge"):
+            for _ in range(1001):
+                link._read()
+        assert link.read_errors == 1001
+        said = [r.getMessage() for r in caplog.records if "read error" in r.getMessage()]
+        assert len(said) == 2
+        assert "device disconnected" in said[0]
+        assert "(1 read error(s) so far)" in said[0]
+        assert "(1001 read error(s) so far)" in said[1]
+    finally:
+        link._transport = real  # type: ignore[assignment]
+        real.close()

@@ -181,6 +181,9 @@ async def publish_scans(
 # ------------------------------------------------------------------------------- inputs
 
 
+_READ_ERROR_LOG_EVERY = 1000
+
+
 class MavlinkInput:
     """Bytes from a pymavlink connection to ``on_bytes``, plus a 1 Hz HEARTBEAT (module rule 4)."""
 
@@ -225,8 +228,17 @@ class MavlinkInput:
     def _read(self) -> None:
         try:
             data = self._transport.read()
-        except Exception:  # a failing connection must not kill the loop (DESIGN.md §6)
+        except Exception as err:  # a failing connection must not kill the loop (DESIGN.md §6)
             self.read_errors += 1
+            # Counted, and said: at the first error and then at every 1000th (a dead serial
+            # port raises on every poll).
+            if self.read_errors % _READ_ERROR_LOG_EVERY == 1:
+                _LOG.warning(
+                    "reading %s failed (%d read error(s) so far): %s",
+                    self.url,
+                    self.read_errors,
+                    err,
+                )
             return
         if data:
             self._on_bytes(data, time.time_ns())
