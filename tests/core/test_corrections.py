@@ -12,17 +12,16 @@ counter-clockwise from east (rad); R = 30 m, VO = 10 m unless stated.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from oracle_vectors import load_cases
 
 from swarm_ca.core.aggregation import (
     ConeList,
@@ -41,7 +40,6 @@ HALF_PI = math.pi / 2.0
 TWO_PI = 2.0 * math.pi
 R_LAT_M = 30.0
 VO_M = 10.0
-VECTORS = Path(__file__).resolve().parents[1] / "oracle" / "vectors"
 
 
 @dataclass(frozen=True)
@@ -315,12 +313,6 @@ def test_k3_lists_the_intruder_whose_cone_contains_the_heading() -> None:
     assert _ccpn_scene(SORT_OWN, [SORT_HEAD_ON], corrected=True)[9] == 1
 
 
-def _load(name: str) -> list[dict[str, Any]]:
-    with (VECTORS / name).open() as fh:
-        cases: list[dict[str, Any]] = json.load(fh)["cases"]
-    return cases
-
-
 def _mult_args(inputs: dict[str, Any]) -> list[Any]:
     names = ("V_ALL", "x_ALL", "y_ALL", "z_ALL", "alpha_ALL", "gamma_ALL", "vdot_ALL")
     names += ("alphadot_ALL", "gammadot_ALL")
@@ -339,7 +331,7 @@ def test_k3_corrected_lists_fit_their_blocks_where_the_thesis_crashes() -> None:
     Every errors.json state stops the thesis with "nonconformant arguments"; corrected, every
     block lists distinct, valid intruders.
     """
-    cases = _load("errors.json")
+    cases = load_cases("errors.json")
     assert cases
     for case in cases:
         args = _mult_args(case["inputs"])

@@ -8,17 +8,15 @@ corrected mode defines most of them. Reference numbers were computed with the Oc
 
 from __future__ import annotations
 
-import json
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from oracle_vectors import load_cases
 
 from swarm_ca.core.thesis import MultUasAA, ThesisCodeError, cc_pn_aa
 
-VECTORS = Path(__file__).resolve().parents[1] / "oracle" / "vectors"
 HALF_PI = math.pi / 2.0
 RL_M, VO_M, DMAX_M, DT_S = 30.0, 10.0, 400.0, 0.1
 MULT_OUT = (
@@ -357,9 +355,7 @@ def test_at_most_one_uas_returns_zeros_and_keeps_the_state(corrected: bool, n_ua
 
 
 def _load(name: str, n: int) -> list[dict[str, Any]]:
-    with (VECTORS / name).open() as fh:
-        cases: list[dict[str, Any]] = json.load(fh)["cases"]
-    return cases[:n]
+    return load_cases(name)[:n]
 
 
 CCPN_IN = (

@@ -1,13 +1,12 @@
 """The thesis-shaped adapters against the Octave oracle's vectors, through ``compare.py``.
 
 ``SWARM_CA_ORACLE_VECTORS`` may name another directory of vectors in the same format (a larger
-held-out set); it defaults to the vendored ``tests/oracle/vectors``.
+held-out set); it defaults to the vendored ``tests/oracle/vectors`` (``oracle_vectors.py``; every
+test that reads vectors follows it).
 """
 
 from __future__ import annotations
 
-import json
-import os
 import re
 import subprocess
 import sys
@@ -15,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from oracle_vectors import VECTORS, load_cases
 
 from swarm_ca.core.thesis import MultUasAA, ThesisCodeError
 
@@ -22,7 +22,6 @@ REPO = Path(__file__).resolve().parents[2]
 ORACLE = REPO / "tests" / "oracle"
 COMPARE = ORACLE / "compare.py"
 CORRECTED_TARGETS = ORACLE / "corrected_targets.py"
-VECTORS = Path(os.environ.get("SWARM_CA_ORACLE_VECTORS", ORACLE / "vectors"))
 
 THESIS_TARGETS = (
     "--fcc4",
@@ -123,18 +122,9 @@ def _mult_args(inputs: dict[str, Any]) -> list[Any]:
     return args
 
 
-def _error_cases() -> list[dict[str, Any]]:
-    path = VECTORS / "errors.json"
-    if not path.is_file():
-        return []
-    with path.open() as fh:
-        cases: list[dict[str, Any]] = json.load(fh)["cases"]
-    return cases
-
-
 def test_thesis_mode_raises_on_every_error_vector() -> None:
     """States on which the thesis's mult_uas_aa stops ("nonconformant arguments", FIXES K3)."""
-    cases = _error_cases()
+    cases = load_cases("errors.json")
     assert cases, f"no cases in {VECTORS / 'errors.json'}"
     assert issubclass(ThesisCodeError, ValueError)
     returned: list[int] = []
