@@ -1,0 +1,56 @@
+addpath(getenv('ORACLE_DIR'));
+cases = jsondecode(fileread(getenv('STRESS_INPUTS')));
+names = {'psidotc','gamdotc','acc','violation','evasion','evasionv','flag','flagv','sensvol','conflict','cflct_int','cflct_intv'};
+contn = {'x_O','y_O','z_O','V_O','vdot','psi0','gamma0','x_F','y_F','z_F','V_F','vfdot','psiF','gammaF','psidF','gammadF','Rl','VO'};
+disc = [4 5 6 7 8 10 11 12];
+fid = fopen(getenv('STRESS_OUTPUT'), 'w');
+randn('seed', 7);
+for c = 1:numel(cases)
+  if iscell(cases), a = cases{c}; else, a = cases(c); end
+  rec = struct();
+  ok = true;
+  modes = {'none', 'all'};
+  for m = 1:2
+    ccaa_fixes(modes{m});
+    res = cell(5, 12); good = true;
+    for rep = 1:5
+      b = a;
+      if rep > 1
+        for q = 1:numel(contn)
+          v = b.(contn{q}); b.(contn{q}) = v.*(1+1e-12*randn(size(v))) + 1e-12*randn(size(v));
+        end
+      end
+      try
+        o = cell(1, 12);
+        [o{:}] = cc_pn_aa(b.x_O,b.y_O,b.z_O,b.V_O,b.vdot,b.psi0,b.gamma0,b.x_F(:),b.y_F(:),b.z_F(:),b.V_F(:),b.vfdot(:),b.psiF(:),b.gammaF(:),b.psidF(:),b.gammadF(:),b.Rl,b.VO,b.Fv,b.Fe,b.Fev,b.Ff,b.Ffv,b.Fsv(:));
+        for q = 1:12, if ~isreal(o{q}) || any(~isfinite(o{q}(:))), good = false; end, end
+        res(rep, :) = o;
+      catch err
+        good = false;
+      end
+      if ~good, break; end
+    end
+    if ~good
+      rec.(['err_' modes{m}]) = 1;
+      continue;
+    end
+    frag = false;
+    for rep = 2:5
+      for q = 1:12
+        x = res{1, q}; y = res{rep, q};
+        if numel(x) ~= numel(y), frag = true; continue; end
+        if any(disc == q)
+          if any(x(:) ~= y(:)), frag = true; end
+        else
+          if any(abs(x(:) - y(:)) > 1e-6*(1+abs(x(:)))), frag = true; end
+        end
+      end
+    end
+    out = struct();
+    for q = 1:12, out.(names{q}) = res{1, q}; end
+    rec.(['out_' modes{m}]) = out;
+    rec.(['frag_' modes{m}]) = frag;
+  end
+  fprintf(fid, '%s\n', json_encode_oracle(rec));
+end
+fclose(fid);

@@ -1,0 +1,268 @@
+"""Fresh oracle vectors of the sample's kinds, and the thesis-shaped adapters against them.
+
+The shared vectors are a sample; acceptance runs a larger held-out set of the same kinds. This
+makes such a set here: random ``cc_pn_aa`` calls (1-8 intruders, most aimed at a common point,
+random flags, some intruders near or inside the volume, some equal speeds, some other R / VO)
+and random ``mult_uas_aa`` calls from cleared state (2-6 UAS, 0-3 non-cooperative intruders,
+some other R / VO / DMAX). GNU Octave runs the oracle on each call in both modes (``ccaa_fixes
+('none')`` and ``('all')``) and four times more with every continuous input perturbed by
+1e-12, the oracle's fragility rule; thesis-mode states that the oracle leaves out of its
+vectors (``complex_risk``, FIXES O2) or where it stops (FIXES K3) are left out, and the latter
+must raise ``ThesisCodeError`` here. Then ``../shared/oracle/compare.py``'s own comparison runs
+in both modes. Needs ``octave-cli`` and the oracle; takes about five minutes::
+
+    python tests/oracle/stress/stress.py                    # 1500 cc_pn_aa, 1000 mult_uas_aa
+    python tests/oracle/stress/stress.py --ccpn 200 --mult 100 --seed 3
+
+Exit status 0 when every robust case matches in both modes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[2]
+ORACLE = Path(os.environ.get("SWARM_CA_ORACLE_DIR", REPO.parent / "shared" / "oracle"))
+
+
+def ccpn_inputs(n_cases: int, rng: np.random.Generator) -> list[dict[str, Any]]:
+    cases = []
+    for _ in range(n_cases):
+        n = int(rng.integers(1, 9))
+        aimed = rng.random() < 0.7
+        meet = rng.uniform(-100, 100, 2)
+        v_o, p_o, c_o, z_o = _place(rng, 1, aimed, meet)
+        v_f, p_f, c_f, z_f = _place(rng, n, aimed, meet)
+        zero = rng.random() < 0.3
+        if rng.random() < 0.15:  # an intruder near or inside the volume
+            j = int(rng.integers(0, n))
+            p_f[j] = p_o[0] + rng.normal(0, 25, 2)
+            z_f[j] = z_o[0] + rng.normal(0, 8)
+        if rng.random() < 0.1:  # equal speeds: exact ties of the thesis's tables
+            v_f[:] = v_o[0]
+        inp: dict[str, Any] = {
+            "x_O": float(p_o[0, 0]),
+            "y_O": float(p_o[0, 1]),
+            "z_O": float(z_o[0]),
+            "V_O": float(v_o[0]),
+            "vdot": float(_rates(rng, 1, 0.2, zero)[0]),
+            "psi0": float(math.pi / 2 - c_o[0]),
+            "gamma0": float(rng.uniform(-0.08, 0.08)),
+            "x_F": p_f[:, 0].tolist(),
+            "y_F": p_f[:, 1].tolist(),
+            "z_F": z_f.tolist(),
+            "V_F": v_f.tolist(),
+            "vfdot": _rates(rng, n, 0.2, zero).tolist(),
+            "psiF": (math.pi / 2 - c_f).tolist(),
+            "gammaF": rng.uniform(-0.08, 0.08, n).tolist(),
+            "psidF": _rates(rng, n, 0.05, zero).tolist(),
+            "gammadF": _rates(rng, n, 0.03, zero).tolist(),
+            "Rl": 30.0,
+            "VO": 10.0,
+            "Fv": float(rng.random() < 0.08),
+            "Fe": float(rng.integers(0, 2)),
+            "Fev": float(rng.integers(0, 2)),
+            "Ff": float(rng.integers(0, 3)),
+            "Ffv": float(rng.integers(0, 3)),
+            "Fsv": [0.0] * n,
+        }
+        if rng.random() < 0.2:
+            inp["Rl"], inp["VO"] = float(rng.uniform(15, 60)), float(rng.uniform(5, 25))
+        cases.append(inp)
+    return cases
+
+
+def mult_inputs(n_cases: int, rng: np.random.Generator) -> list[dict[str, Any]]:
+    cases = []
+    for _ in range(n_cases):
+        n, m = int(rng.integers(2, 7)), int(rng.integers(0, 4))
+        aimed = rng.random() < 0.6
+        meet = rng.uniform(-100, 100, 2)
+        zero = rng.random() < 0.3
+        v, p, c, z = _place(rng, n, aimed, meet)
+        if rng.random() < 0.1:
+            v[:] = v[0]
+        r_lat, vo, dmax = 30.0, 10.0, 400.0
+        if rng.random() < 0.2:
+            r_lat, vo = float(rng.uniform(15, 60)), float(rng.uniform(5, 25))
+            dmax = float(rng.uniform(200, 600))
+        inp: dict[str, Any] = {
+            "Rl": r_lat,
+            "VO": vo,
+            "DMAX": dmax,
+            "dt": 0.1,
+            "V_ALL": v.tolist(),
+            "x_ALL": p[:, 0].tolist(),
+            "y_ALL": p[:, 1].tolist(),
+            "z_ALL": z.tolist(),
+            "alpha_ALL": c.tolist(),
+            "gamma_ALL": rng.uniform(-0.08, 0.08, n).tolist(),
+            "vdot_ALL": _rates(rng, n, 0.2, zero).tolist(),
+            "alphadot_ALL": _rates(rng, n, 0.05, zero).tolist(),
+            "gammadot_ALL": _rates(rng, n, 0.03, zero).tolist(),
+        }
+        if m:
+            vn, pn, cn, zn = _place(rng, m, aimed, meet)
+            inp["noncoop"] = {
+                "V": vn.tolist(),
+                "x": pn[:, 0].tolist(),
+                "y": pn[:, 1].tolist(),
+                "z": zn.tolist(),
+                "beta": cn.tolist(),
+                "chi": rng.uniform(-0.08, 0.08, m).tolist(),
+                "vdot": _rates(rng, m, 0.2, zero).tolist(),
+                "betadot": _rates(rng, m, 0.05, zero).tolist(),
+                "chidot": _rates(rng, m, 0.03, zero).tolist(),
+            }
+        cases.append({"nuas": n, "nnoncoop": m, "inputs": inp})
+    return cases
+
+
+def _place(
+    rng: np.random.Generator, n: int, aimed: bool, meet: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Speeds, horizontal positions, courses (CCW from east) and heights of n aircraft."""
+    speed = rng.uniform(10, 20, n)
+    if aimed:
+        t = rng.uniform(5, 40, n)
+        course = rng.uniform(-math.pi, math.pi, n)
+        run = (speed * t)[:, None] * np.column_stack((np.cos(course), np.sin(course)))
+        pos = meet - run + rng.normal(0, 15, (n, 2))
+        course = course + rng.normal(0, 0.05, n)
+    else:
+        pos = rng.uniform(-480, 480, (n, 2))
+        course = rng.uniform(-math.pi, math.pi, n)
+    return speed, pos, course, rng.uniform(-20, 20, n)
+
+
+def _rates(rng: np.random.Generator, n: int, sigma: float, zero: bool) -> np.ndarray:
+    return np.zeros(n) if zero else rng.normal(0, sigma, n)
+
+
+def run_octave(script: str, inputs: list[dict[str, Any]], work: Path) -> list[dict[str, Any]]:
+    src, out = work / f"{script}.in.json", work / f"{script}.out.jsonl"
+    src.write_text(json.dumps(inputs))
+    env = {**os.environ, "ORACLE_DIR": str(ORACLE), "STRESS_INPUTS": str(src)}
+    env["STRESS_OUTPUT"] = str(out)
+    subprocess.run(
+        ["octave-cli", "-q", "--no-gui", str(HERE / f"{script}.m")],
+        env=env,
+        check=True,
+        cwd=work,
+        stdout=subprocess.DEVNULL,
+    )
+    return [json.loads(line) for line in out.read_text().splitlines()]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--ccpn", type=int, default=1500, help="cc_pn_aa calls")
+    ap.add_argument("--mult", type=int, default=1000, help="mult_uas_aa calls")
+    ap.add_argument("--seed", type=int, default=20261215)
+    a = ap.parse_args()
+    if shutil.which("octave-cli") is None or not (ORACLE / "compare.py").is_file():
+        print(f"needs octave-cli and the oracle at {ORACLE} (SWARM_CA_ORACLE_DIR)")
+        return 2
+    sys.path[:0] = [str(ORACLE), str(REPO), str(HERE.parent)]
+    import compare  # the oracle's harness
+
+    from swarm_ca.core.thesis import MultUasAA, ThesisCodeError
+
+    rng = np.random.default_rng(a.seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        ccpn_in = ccpn_inputs(a.ccpn, rng)
+        mult_in = mult_inputs(a.mult, rng)
+        ccpn_out = run_octave("ccpn_run", ccpn_in, work)
+        mult_out = run_octave("mult_run", mult_in, work)
+        ccpn_cases, mult_cases, stops = [], [], []
+        for inp, rec in zip(ccpn_in, ccpn_out, strict=True):
+            if _complex_risk(inp):
+                rec = {k: v for k, v in rec.items() if k not in ("out_none", "frag_none")}
+            ccpn_cases.append(_case({"kind": "stress", "inputs": inp}, rec))
+        for inp, rec in zip(mult_in, mult_out, strict=True):
+            if "err_none" in rec:
+                stops.append(inp)
+            case = {"kind": "stress", **inp}
+            if rec.get("risky") or "out_none" not in rec:
+                rec = {k: v for k, v in rec.items() if k not in ("out_none", "frag_none")}
+            mult_cases.append(_case(case, rec))
+        vectors = work / "vectors"
+        vectors.mkdir()
+        for name, cases in (("cc_pn_aa.json", ccpn_cases), ("mult_uas_aa_random.json", mult_cases)):
+            (vectors / name).write_text(json.dumps({"meta": {"kind": "stress"}, "cases": cases}))
+        import corrected_targets
+
+        bad = 0
+        for mode, ccpn, mult in (
+            (None, "swarm_ca.core.thesis:cc_pn_aa", "swarm_ca.core.thesis:MultUasAA"),
+            (
+                "corrected",
+                corrected_targets.cc_pn_aa_corrected,
+                corrected_targets.MultUasAA_corrected,
+            ),
+        ):
+            ccpn_fn = compare.load_target(ccpn) if isinstance(ccpn, str) else ccpn
+            mult_fn = compare.load_target(mult) if isinstance(mult, str) else mult
+            for st in (
+                compare.compare_cc_pn_aa(ccpn_fn, str(vectors), mode=mode),
+                compare.compare_mult_uas_aa_single(
+                    mult_fn, "mult_uas_aa_random.json", str(vectors), mode=mode
+                ),
+            ):
+                st.report()
+                bad += st.robust_bad()
+        raised = 0
+        for inp in stops:
+            try:
+                MultUasAA()(*compare._mult_args(inp["inputs"]))
+            except ThesisCodeError:
+                raised += 1
+        print(
+            f"\nmult_uas_aa states where the thesis code stops in Octave: {len(stops)}; "
+            f"ThesisCodeError here: {raised}"
+        )
+        ok = raised == len(stops) and bad == 0
+    return 0 if ok else 1
+
+
+def _complex_risk(inp: dict[str, Any]) -> bool:
+    """The oracle's ``complex_risk`` for one ``cc_pn_aa`` call (left out of thesis vectors).
+
+    Its cone loop meets an intruder horizontally within R before any violation; a latched
+    violation never enters the loop.
+    """
+    if inp["Fv"] == 1.0:
+        return False
+    for x, y, z in zip(inp["x_F"], inp["y_F"], inp["z_F"], strict=True):
+        rh = math.hypot(x - inp["x_O"], y - inp["y_O"])
+        r = math.hypot(rh, z - inp["z_O"])
+        if r <= inp["Rl"] and z - inp["VO"] < inp["z_O"] < z + inp["VO"]:
+            return False
+        if rh <= inp["Rl"] or rh < 1e-6:
+            return True
+    return False
+
+
+def _case(case: dict[str, Any], rec: dict[str, Any]) -> dict[str, Any]:
+    """A vector-file case: thesis and corrected outputs (None where left out) and fragility."""
+    for mode, key in (("none", ""), ("all", "_corrected")):
+        case["outputs" + key] = rec.get(f"out_{mode}")
+        case["fragile" + key] = bool(rec.get(f"frag_{mode}", True))
+    return case
+
+
+if __name__ == "__main__":
+    sys.exit(main())
