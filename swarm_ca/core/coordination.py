@@ -124,9 +124,11 @@ def coordinate_vertical(
     latched = (
         np.zeros(n, dtype=np.int64) if latched_sense is None else latched_sense.astype(np.int64)
     )
-    sense = np.where(latched != 0, latched, np.sign(cmd)).astype(np.int64)
+    # The sign of each own command; a non-finite (NaN) command has none.
+    own_sign = np.sign(np.where(np.isnan(cmd), 0.0, cmd)).astype(np.int64)
+    sense = np.where(latched != 0, latched, own_sign)
     # A latched aircraft flies its latched sense (rule 5).
-    flip_to_latch = (latched != 0) & (np.sign(cmd) != 0) & (np.sign(cmd) != latched)
+    flip_to_latch = (latched != 0) & (own_sign != 0) & (own_sign != latched)
     cmd = np.where(flip_to_latch, -cmd, cmd)
     # Every group's members in one sort: by group, then (rule 3) latched first (production),
     # each part by id; the thesis latches nothing.

@@ -301,6 +301,22 @@ def test_latched_senses_are_never_flipped() -> None:
     assert fpa == [-0.1, 0.2]
 
 
+def test_a_non_finite_command_has_no_sense() -> None:
+    # A NaN command (the step replaces it by zero later and counts it as degenerate) neither
+    # latches a sense nor flips the others: it reads as "no sense", as the listing's sign does.
+    ids = [1, 2, 3]
+    cmd = [math.nan, 0.1, 0.1]
+    fpa, sense, _ = _coordinate(ids, [True] * 3, cmd, [(0, 1), (1, 2)], [0, 0, 0])
+    want_fpa, want_sense = production_rule(ids, [True] * 3, cmd, [(0, 1), (1, 2)], [0, 0, 0])
+    assert sense == want_sense == [0, 1, -1]
+    assert math.isnan(fpa[0])
+    assert fpa[1:] == want_fpa[1:] == [0.1, -0.1]
+    inf_cmd = [math.inf, -math.inf, 0.2]
+    fpa, sense, _ = _coordinate(ids, [True] * 3, inf_cmd, None, None)
+    assert fpa == thesis_rule([True] * 3, inf_cmd)
+    assert sense == [_sign(v) for v in fpa] == [1, -1, 1]
+
+
 def test_zero_vertical_commands() -> None:
     # In conflict with a zero vertical command: no sense, and nothing to flip for the others.
     fpa, sense, _ = _coordinate([1, 2, 3], [True] * 3, [0.0, 0.2, 0.0], [(0, 1), (1, 2)], [0] * 3)

@@ -1,3 +1,5 @@
+% Oracle outputs of cc_pn_aa for the stress inputs, thesis and corrected, with four re-runs
+% perturbed by 1e-12 for the fragility rule. Called by stress.py.
 addpath(getenv('ORACLE_DIR'));
 cases = jsondecode(fileread(getenv('STRESS_INPUTS')));
 names = {'psidotc','gamdotc','acc','violation','evasion','evasionv','flag','flagv','sensvol','conflict','cflct_int','cflct_intv'};

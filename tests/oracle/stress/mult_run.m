@@ -1,3 +1,5 @@
+% Oracle outputs of mult_uas_aa (cleared state) for the stress inputs, thesis and corrected,
+% with four re-runs perturbed by 1e-12 for the fragility rule, and complex_risk. Called by stress.py.
 addpath(getenv('ORACLE_DIR'));
 cases = jsondecode(fileread(getenv('STRESS_INPUTS')));
 names = {'alphadotc','gammadotc','vdotc','pdcKOUT','tcKOUT','vcKOUT','r','rh','rv','rdot','conflict','cflct_array','cflct_arrayv'};

@@ -1,20 +1,27 @@
 """Fresh oracle vectors of the sample's kinds, and the thesis-shaped adapters against them.
 
 The shared vectors are a sample; acceptance runs a larger held-out set of the same kinds. This
-makes such a set here: random ``cc_pn_aa`` calls (1-8 intruders, most aimed at a common point,
-random flags, some intruders near or inside the volume, some equal speeds, some other R / VO)
-and random ``mult_uas_aa`` calls from cleared state (2-6 UAS, 0-3 non-cooperative intruders,
-some other R / VO / DMAX). GNU Octave runs the oracle on each call in both modes (``ccaa_fixes
-('none')`` and ``('all')``) and four times more with every continuous input perturbed by
-1e-12, the oracle's fragility rule; thesis-mode states that the oracle leaves out of its
-vectors (``complex_risk``, FIXES O2) or where it stops (FIXES K3) are left out, and the latter
-must raise ``ThesisCodeError`` here. Then ``../shared/oracle/compare.py``'s own comparison runs
-in both modes. Needs ``octave-cli`` and the oracle; takes about five minutes::
+makes such a set here:
 
-    python tests/oracle/stress/stress.py                    # 1500 cc_pn_aa, 1000 mult_uas_aa
-    python tests/oracle/stress/stress.py --ccpn 200 --mult 100 --seed 3
+- random ``f_collisioncone4`` calls, as the sample's random cones;
+- random ``cc_pn_aa`` calls: 1-8 intruders, most aimed at a common point, random flags, some
+  intruders near or inside the volume, some equal speeds, some other R / VO;
+- random ``mult_uas_aa`` calls from cleared state: 2-6 UAS, 0-3 non-cooperative intruders,
+  some other R / VO / DMAX;
+- call sequences of the oracle's ideal simulation on the thesis encounters (rotated, perturbed,
+  off co-altitude, some with a non-cooperative intruder), replayed with the state carried.
 
-Exit status 0 when every robust case matches in both modes.
+GNU Octave runs the oracle on each call in both modes (``ccaa_fixes('none')`` and ``('all')``)
+and again with every continuous input perturbed by 1e-12, the oracle's fragility rule (four
+re-runs per call, three replays per sequence). Thesis-mode states that the oracle leaves out of
+its vectors (``complex_risk``, FIXES O2) are left out, and where the thesis code stops (FIXES
+K3) the adapter must raise ``ThesisCodeError``. Then ``../shared/oracle/compare.py``'s own
+comparison runs in both modes. Needs ``octave-cli`` and the oracle; about ten minutes::
+
+    python tests/oracle/stress/stress.py    # 2000 cones, 1500 + 1000 calls, 8 sequences
+    python tests/oracle/stress/stress.py --fcc4 200 --ccpn 200 --mult 100 --sequences 2 --seed 3
+
+Exit status 0 when every robust case and step matches in both modes.
 """
 
 from __future__ import annotations
@@ -35,6 +42,25 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[2]
 ORACLE = Path(os.environ.get("SWARM_CA_ORACLE_DIR", REPO.parent / "shared" / "oracle"))
+
+
+def fcc4_inputs(n_cases: int, rng: np.random.Generator) -> list[dict[str, float]]:
+    """As the sample's random cones: mu over two turns, nu from 1/4 to 1e5, p 0.003-3."""
+    nu = np.where(
+        rng.random(n_cases) < 0.6,
+        np.exp(rng.uniform(-1.4, 1.4, n_cases)),
+        np.exp(rng.uniform(1.4, 11.5, n_cases)),
+    )
+    nu[rng.random(n_cases) < 0.05] = 1.0
+    columns = {
+        "mu": rng.uniform(-2 * math.pi, 2 * math.pi, n_cases),
+        "nu": nu,
+        "p": np.exp(rng.uniform(math.log(0.003), math.log(3.2), n_cases)),
+        "mudot": rng.normal(0, 0.05, n_cases),
+        "nudot": rng.normal(0, 0.02, n_cases),
+        "pdot": rng.normal(0, 0.05, n_cases),
+    }
+    return [{k: float(v[i]) for k, v in columns.items()} for i in range(n_cases)]
 
 
 def ccpn_inputs(n_cases: int, rng: np.random.Generator) -> list[dict[str, Any]]:
@@ -130,6 +156,39 @@ def mult_inputs(n_cases: int, rng: np.random.Generator) -> list[dict[str, Any]]:
     return cases
 
 
+def sequence_scenarios(n_seq: int, rng: np.random.Generator) -> list[dict[str, Any]]:
+    """The thesis encounters (``make_scenario``), rotated.
+
+    Most are slightly perturbed in heading, some off co-altitude, some with a non-cooperative
+    intruder crossing; flown by the oracle's ideal simulation (zero reported rates).
+    """
+    out = []
+    for k in range(n_seq):
+        name = str(rng.choice(["headon", "approaching", "abeam", "converging", "threeship"]))
+        n = 3 if name == "threeship" else 2
+        exact = rng.random() < 0.3
+        dhdg = np.zeros(n) if exact else rng.normal(0, 0.02, n)
+        dz = np.zeros(n) if rng.random() < 0.7 else rng.uniform(-3, 3, n)
+        sc: dict[str, Any] = {
+            "label": f"stress{k}_{name}_{'exact' if exact else 'pert'}",
+            "name": name,
+            "rot": float(rng.uniform(0, 2 * math.pi)),
+            "dhdg": dhdg.tolist(),
+            "dz": dz.tolist(),
+            "noncoop": bool(rng.random() < 0.25),
+        }
+        bearing = float(rng.uniform(-math.pi, math.pi))
+        sc.update(
+            nc_V=float(rng.uniform(10, 20)),
+            nc_x=500 * math.cos(bearing),
+            nc_y=500 * math.sin(bearing),
+            nc_z=float(rng.uniform(-5, 5)),
+            nc_beta=bearing + math.pi + float(rng.normal(0, 0.1)),
+        )
+        out.append(sc)
+    return out
+
+
 def _place(
     rng: np.random.Generator, n: int, aimed: bool, meet: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -168,8 +227,10 @@ def run_octave(script: str, inputs: list[dict[str, Any]], work: Path) -> list[di
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--fcc4", type=int, default=2000, help="f_collisioncone4 calls")
     ap.add_argument("--ccpn", type=int, default=1500, help="cc_pn_aa calls")
     ap.add_argument("--mult", type=int, default=1000, help="mult_uas_aa calls")
+    ap.add_argument("--sequences", type=int, default=8, help="mult_uas_aa call sequences")
     ap.add_argument("--seed", type=int, default=20261215)
     a = ap.parse_args()
     if shutil.which("octave-cli") is None or not (ORACLE / "compare.py").is_file():
@@ -183,10 +244,18 @@ def main() -> int:
     rng = np.random.default_rng(a.seed)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
+        fcc4_in = fcc4_inputs(a.fcc4, rng)
         ccpn_in = ccpn_inputs(a.ccpn, rng)
         mult_in = mult_inputs(a.mult, rng)
+        fcc4_out = run_octave("fcc4_run", fcc4_in, work)
         ccpn_out = run_octave("ccpn_run", ccpn_in, work)
         mult_out = run_octave("mult_run", mult_in, work)
+        seq_in = sequence_scenarios(a.sequences, rng)
+        sequences = run_octave("seq_run", seq_in, work)
+        fcc4_cases = [
+            _case({"kind": "stress", "inputs": inp}, rec)
+            for inp, rec in zip(fcc4_in, fcc4_out, strict=True)
+        ]
         ccpn_cases, mult_cases, stops = [], [], []
         for inp, rec in zip(ccpn_in, ccpn_out, strict=True):
             if _complex_risk(inp):
@@ -201,29 +270,40 @@ def main() -> int:
             mult_cases.append(_case(case, rec))
         vectors = work / "vectors"
         vectors.mkdir()
-        for name, cases in (("cc_pn_aa.json", ccpn_cases), ("mult_uas_aa_random.json", mult_cases)):
+        for name, cases in (
+            ("f_collisioncone4.json", fcc4_cases),
+            ("cc_pn_aa.json", ccpn_cases),
+            ("mult_uas_aa_random.json", mult_cases),
+            ("mult_uas_aa_sequences.json", sequences),
+        ):
             (vectors / name).write_text(json.dumps({"meta": {"kind": "stress"}, "cases": cases}))
         import corrected_targets
 
         bad = 0
-        for mode, ccpn, mult in (
-            (None, "swarm_ca.core.thesis:cc_pn_aa", "swarm_ca.core.thesis:MultUasAA"),
+        from swarm_ca.core import thesis
+
+        ct = corrected_targets
+        for mode, fcc4, ccpn, mult in (
+            ("thesis", thesis.f_collisioncone4, thesis.cc_pn_aa, thesis.MultUasAA),
             (
                 "corrected",
-                corrected_targets.cc_pn_aa_corrected,
-                corrected_targets.MultUasAA_corrected,
+                ct.f_collisioncone4_corrected,
+                ct.cc_pn_aa_corrected,
+                ct.MultUasAA_corrected,
             ),
         ):
-            ccpn_fn = compare.load_target(ccpn) if isinstance(ccpn, str) else ccpn
-            mult_fn = compare.load_target(mult) if isinstance(mult, str) else mult
             for st in (
-                compare.compare_cc_pn_aa(ccpn_fn, str(vectors), mode=mode),
+                compare.compare_f_collisioncone4(fcc4, str(vectors), mode=mode),
+                compare.compare_cc_pn_aa(ccpn, str(vectors), mode=mode),
                 compare.compare_mult_uas_aa_single(
-                    mult_fn, "mult_uas_aa_random.json", str(vectors), mode=mode
+                    mult, "mult_uas_aa_random.json", str(vectors), mode=mode
                 ),
             ):
                 st.report()
                 bad += st.robust_bad()
+            st = compare.compare_mult_uas_aa_sequences(mult, str(vectors), mode=mode)
+            compare.report_sequences(st)
+            bad += st.robust_bad()
         raised = 0
         for inp in stops:
             try:
