@@ -16,7 +16,7 @@ and again with every continuous input perturbed by 1e-12, the oracle's fragility
 re-runs per call, three replays per sequence). Thesis-mode states that the oracle leaves out of
 its vectors (``complex_risk``, FIXES O2) are left out, and where the thesis code stops (FIXES
 K3) the adapter must raise ``ThesisCodeError``. Then ``../shared/oracle/compare.py``'s own
-comparison runs in both modes. Needs ``octave-cli`` and the oracle; about ten minutes::
+comparison runs in both modes. Needs ``octave-cli`` and the oracle; about eight minutes::
 
     python tests/oracle/stress/stress.py    # 2000 cones, 1500 + 1000 calls, 8 sequences
     python tests/oracle/stress/stress.py --fcc4 200 --ccpn 200 --mult 100 --sequences 2 --seed 3
