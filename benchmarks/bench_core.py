@@ -55,8 +55,13 @@ def timed(fn: Callable[[], object], *, repeat: int, warmup: int = 2) -> float:
     return float(np.median(samples))
 
 
-def around_ownship(k: int, *, seed: int = 1, radius_m: float = 380.0) -> Snapshot:
-    """An own-ship (id 1) at the origin with k intruders within ``radius_m``, aimed near it."""
+def around_ownship(
+    k: int, *, seed: int = 1, radius_m: float = 380.0, aimed: bool = True
+) -> Snapshot:
+    """An own-ship (id 1) at the origin with k intruders within ``radius_m``.
+
+    Aimed near it (every intruder a threat, the worst case), or on random courses.
+    """
     rng = np.random.default_rng(seed)
     r = rng.uniform(60, radius_m, k)
     b = rng.uniform(-math.pi, math.pi, k)
@@ -64,6 +69,8 @@ def around_ownship(k: int, *, seed: int = 1, radius_m: float = 380.0) -> Snapsho
         ([0.0, 0.0, 0.0], np.column_stack((r * np.cos(b), r * np.sin(b), rng.uniform(-15, 15, k))))
     )
     aim = np.arctan2(-pos[1:, 1], -pos[1:, 0]) + rng.normal(0, 0.15, k)
+    if not aimed:
+        aim = rng.uniform(-math.pi, math.pi, k)
     course = np.concatenate(([0.3], aim))
     return Snapshot.of(Traffic.create(np.arange(1, k + 2), pos, rng.uniform(10, 20, k + 1), course))
 
@@ -75,18 +82,23 @@ FRESH = np.zeros((1, 6), dtype=np.int64)
 def bench_ownship(quick: bool) -> None:
     print("\n## One own-ship decision against k intruders (production layer)")
     print(
-        "| k | evaluate (own decision) [ms] | decide_own, fresh, with cluster coordination [ms] |"
+        "| k | evaluate (own decision), intruders aimed at it [ms] | the same, random courses "
+        "[ms] | decide_own, fresh, with cluster coordination [ms] |"
     )
-    print("|---:|---:|---:|")
+    print("|---:|---:|---:|---:|")
     params = AvoidanceParams()
     for k in (1, 2, 4, 8, 16, 32, 64, 128, 200) if not quick else (1, 8, 32, 200):
         snap = around_ownship(k)
+        loose = around_ownship(k, aimed=False)
         t_eval = timed(lambda s=snap: evaluate(s, OWN, FRESH, params), repeat=30 if quick else 100)
+        t_loose = timed(
+            lambda s=loose: evaluate(s, OWN, FRESH, params), repeat=30 if quick else 100
+        )
         t_own = timed(
             lambda s=snap: decide_own(AircraftMemory(), s, 1, neighbours={}, params=params),
             repeat=20 if quick else 60,
         )
-        print(f"| {k} | {t_eval * 1e3:.3f} | {t_own * 1e3:.3f} |")
+        print(f"| {k} | {t_eval * 1e3:.3f} | {t_loose * 1e3:.3f} | {t_own * 1e3:.3f} |")
 
 
 def bench_fleet(quick: bool) -> None:

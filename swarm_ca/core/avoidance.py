@@ -27,7 +27,7 @@ Rules of the decision (per own-ship, in this order; they restate the listing):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import TypeVar
 
 import numpy as np
@@ -274,14 +274,17 @@ def _decide_screened(
     segs = np.flatnonzero(candidate)
     rows = np.flatnonzero(candidate[seg])
     renum = np.cumsum(candidate) - 1
-    sub = _decide(
-        kin.take(rows),
-        renum[seg[rows]],
-        segs.shape[0],
-        OwnFlags(*(getattr(flags, f)[segs] for f in OwnFlags.__dataclass_fields__)),
-        corr,
-        opts,
-    )
+    if segs.shape[0]:
+        sub = _decide(
+            kin.take(rows),
+            renum[seg[rows]],
+            segs.shape[0],
+            OwnFlags(*(getattr(flags, f)[segs] for f in OwnFlags.__dataclass_fields__)),
+            corr,
+            opts,
+        )
+    else:  # every own-ship clear: what _decide returns for no own-ship, without running it
+        sub = _empty(Decisions)
 
     def per_seg(values: _A, fill: float) -> _A:
         out = np.full(n_seg, fill, dtype=values.dtype)
@@ -321,6 +324,22 @@ def _decide_screened(
 
 _SCREEN_TOL = 1e-9
 _A = TypeVar("_A", FloatArray, IntArray, BoolArray)
+_D = TypeVar("_D")
+_EMPTY_ARRAY = {"FloatArray": np.float64, "IntArray": np.int64, "BoolArray": np.bool_}
+
+
+def _empty(cls: type[_D]) -> _D:
+    """An instance of a result dataclass of this module for no own-ship and no pair.
+
+    Every array field empty with the dtype its annotation names; nested results likewise.
+    """
+    nested = {"HorizontalGeometry": HorizontalGeometry, "PlaneTrace": PlaneTrace}
+    nested["ConeList"] = ConeList
+    kw: dict[str, object] = {}
+    for f in fields(cls):  # type: ignore[arg-type]
+        name = str(f.type)
+        kw[f.name] = _empty(nested[name]) if name in nested else np.zeros(0, _EMPTY_ARRAY[name])
+    return cls(**kw)
 
 
 def _vertical_hit(kin: PairKinematics, corr: Corrections, fpa_rad: FloatArray) -> BoolArray:

@@ -81,6 +81,10 @@ def depth_inside(rel_pos_m: FloatArray, r_lat_m: FloatArray, vo_m: FloatArray) -
     return np.asarray(np.maximum(depth, 0.0), dtype=np.float64)
 
 
+COINCIDENT_M = 1e-3
+"""Horizontal offsets below this count as straight above or below in the escape manoeuvre."""
+
+
 def escape_rates(
     rel_pos_m: FloatArray,
     course_rad: FloatArray,
@@ -93,7 +97,8 @@ def escape_rates(
     """The range-opening manoeuvre of own-ships inside an intruder's protected volume.
 
     Horizontally the course turns toward the bearing away from the intruder (the direction of
-    own velocity that opens the horizontal range fastest); vertically the flight-path angle goes
+    own velocity that opens the horizontal range fastest), unless the intruder is within
+    ``COINCIDENT_M`` horizontally; vertically the flight-path angle goes
     to ``sense * fpa_target`` and never against the sense. Both are proportional commands that
     reach their target in ``time_constant_s``; the command limits then saturate them.
 
@@ -118,8 +123,9 @@ def escape_rates(
     rh = np.hypot(dx, dy)
     away = np.arctan2(-dy, -dx)
     delta = np.remainder(away - course_rad + np.pi, 2.0 * np.pi) - np.pi
-    # Straight above or below: no horizontal direction opens the range.
-    course_rate = np.where(rh > 0.0, delta / time_constant_s, 0.0)
+    # Straight above or below, to the precision of any position source: no horizontal
+    # direction opens the range (and a bearing over a sub-millimetre offset is rounding).
+    course_rate = np.where(rh > COINCIDENT_M, delta / time_constant_s, 0.0)
     flown = np.where(sense != 0, sense, np.where(dz > 0.0, -1, 1)).astype(np.int64)
     gap = np.maximum(fpa_target_rad - flown * fpa_rad, 0.0)
     fpa_rate = flown * gap / time_constant_s

@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from sim.scenarios import thesis_scenario
@@ -23,6 +23,7 @@ from swarm_ca.core import (
     evaluate,
     fleet_step,
 )
+from swarm_ca.core.safeguards import COINCIDENT_M
 
 DEFAULT = AvoidanceParams()
 NO_TIE_RULE = replace(DEFAULT, tie_rule=False)
@@ -196,7 +197,8 @@ def _margins_ok(snap: Snapshot, memory: FleetMemory, params: AvoidanceParams) ->
     """Away from the branch boundaries named by the core's intermediate values.
 
     Own heading (flight-path angle) at least 1e-6 rad from every aggregated cone bound, |A/nu|
-    and |A~/nu| at least 1e-6 from 1, horizontal range at least 1e-3 R from R.
+    and |A~/nu| at least 1e-6 from 1, horizontal range at least 1e-3 R from R and 1e-4 m from
+    the escape's coincidence radius.
     """
     ac = snap.aircraft
     flags, _ = memory.aligned(ac.ids)
@@ -219,6 +221,9 @@ def _margins_ok(snap: Snapshot, memory: FleetMemory, params: AvoidanceParams) ->
             if np.any(np.abs(np.abs(a) - 1.0) < 1e-6):
                 return False
         if np.any(np.abs(g.range_h_m - params.r_lat_m) < 1e-3 * params.r_lat_m):
+            return False
+        # The escape's "straight above or below" (safeguards.COINCIDENT_M).
+        if np.any(np.abs(g.range_h_m - COINCIDENT_M) < 0.1 * COINCIDENT_M):
             return False
     return True
 
@@ -256,6 +261,22 @@ def _robust(snap: Snapshot, memory: FleetMemory, params: AvoidanceParams) -> boo
     return True
 
 
+# Found by hypothesis: aircraft 2 hovers 1e-228 m beside a hovering track, inside its volume;
+# the escape's bearing over that offset was lost by a 1 m translation (safeguards.COINCIDENT_M).
+_COINCIDENT_SCENE = (
+    Snapshot(
+        Traffic.create(
+            [1, 2],
+            [[0.0, 32.0, 0.0], [-1.25e-228, 0.0, 0.0]],
+            [0.0, 0.0],
+            [-math.pi / 2, math.pi / 2],
+        ),
+        Traffic.create([1, 2], [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0]], [0.0, 0.0], [math.pi / 2, 0.0]),
+    ),
+    FleetMemory(np.array([1, 2]), np.zeros((2, 6), np.int64), np.full((2, 3), np.nan)),
+)
+
+
 @PROPERTY
 @given(
     scenes(),
@@ -263,6 +284,7 @@ def _robust(snap: Snapshot, memory: FleetMemory, params: AvoidanceParams) -> boo
     st.tuples(_finite(-2000, 2000), _finite(-2000, 2000)),
     st.tuples(_finite(-5000, 5000), _finite(-5000, 5000), _finite(-300, 300)),
 )
+@example(_COINCIDENT_SCENE, 0.0, (0.0, 0.0), (1.0, 0.0, 0.0))
 def test_rotating_and_translating_the_scene_changes_nothing(
     scene: tuple[Snapshot, FleetMemory],
     theta: float,
