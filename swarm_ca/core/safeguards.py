@@ -82,7 +82,8 @@ def depth_inside(rel_pos_m: FloatArray, r_lat_m: FloatArray, vo_m: FloatArray) -
 
 
 COINCIDENT_M = 1e-3
-"""Horizontal offsets below this count as straight above or below in the escape manoeuvre."""
+"""Offsets below this count as none in the escape manoeuvre: horizontally, straight above or
+below; vertically, level (a bearing or a side over a sub-millimetre offset is rounding)."""
 
 
 def escape_rates(
@@ -110,7 +111,8 @@ def escape_rates(
         Own course (counter-clockwise from east) and flight-path angle.
     sense : ndarray of int, shape (k,)
         Latched vertical sense (+1 climb, -1 descend, 0 none). Without one the own-ship moves
-        away from the intruder vertically, and climbs when level with it.
+        away from the intruder vertically, and climbs when level with it (within
+        ``COINCIDENT_M``).
     fpa_target_rad : float
     time_constant_s : float
 
@@ -126,7 +128,7 @@ def escape_rates(
     # Straight above or below, to the precision of any position source: no horizontal
     # direction opens the range (and a bearing over a sub-millimetre offset is rounding).
     course_rate = np.where(rh > COINCIDENT_M, delta / time_constant_s, 0.0)
-    flown = np.where(sense != 0, sense, np.where(dz > 0.0, -1, 1)).astype(np.int64)
+    flown = np.where(sense != 0, sense, np.where(dz > COINCIDENT_M, -1, 1)).astype(np.int64)
     gap = np.maximum(fpa_target_rad - flown * fpa_rad, 0.0)
     fpa_rate = flown * gap / time_constant_s
     return course_rate, fpa_rate, flown

@@ -197,8 +197,8 @@ def _margins_ok(snap: Snapshot, memory: FleetMemory, params: AvoidanceParams) ->
     """Away from the branch boundaries named by the core's intermediate values.
 
     Own heading (flight-path angle) at least 1e-6 rad from every aggregated cone bound, |A/nu|
-    and |A~/nu| at least 1e-6 from 1, horizontal range at least 1e-3 R from R and 1e-4 m from
-    the escape's coincidence radius.
+    and |A~/nu| at least 1e-6 from 1, horizontal range at least 1e-3 R from R, horizontal and
+    vertical offsets at least 1e-4 m from the escape's coincidence radius.
     """
     ac = snap.aircraft
     flags, _ = memory.aligned(ac.ids)
@@ -222,10 +222,12 @@ def _margins_ok(snap: Snapshot, memory: FleetMemory, params: AvoidanceParams) ->
                 return False
         if np.any(np.abs(g.range_h_m - params.r_lat_m) < 1e-3 * params.r_lat_m):
             return False
-        # The escape's "straight above or below" (safeguards.COINCIDENT_M).
+        # The escape's "straight above or below" and "level" (safeguards.COINCIDENT_M).
         if np.any(np.abs(g.range_h_m - COINCIDENT_M) < 0.1 * COINCIDENT_M):
             return False
-    return True
+    z_all = np.concatenate((ac.pos_enu_m[:, 2], snap.tracks.pos_enu_m[:, 2]))
+    dz = np.abs(z_all[None, :] - ac.pos_enu_m[:, 2:3])
+    return not np.any(np.abs(dz - COINCIDENT_M) < 0.1 * COINCIDENT_M)
 
 
 def _perturbed(t: Traffic, rng: np.random.Generator, rel: float) -> Traffic:
@@ -262,7 +264,20 @@ def _robust(snap: Snapshot, memory: FleetMemory, params: AvoidanceParams) -> boo
 
 
 # Found by hypothesis: aircraft 2 hovers 1e-228 m beside a hovering track, inside its volume;
-# the escape's bearing over that offset was lost by a 1 m translation (safeguards.COINCIDENT_M).
+# the escape's bearing over that offset was lost by a 1 m translation (safeguards.COINCIDENT_M);
+# and aircraft 1 1e-223 m below three others and three tracks, its escape side likewise.
+_LEVEL_SCENE = (
+    Snapshot(
+        Traffic.create(
+            [1, 2, 3, 4],
+            [[0.0, 0.0, -1.4e-223], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+            np.zeros(4),
+            np.zeros(4),
+        ),
+        Traffic.create([1, 2, 3], np.zeros((3, 3)), np.zeros(3), np.zeros(3)),
+    ),
+    FleetMemory(np.arange(1, 5), np.zeros((4, 6), np.int64), np.zeros((4, 3))),
+)
 _COINCIDENT_SCENE = (
     Snapshot(
         Traffic.create(
@@ -285,6 +300,7 @@ _COINCIDENT_SCENE = (
     st.tuples(_finite(-5000, 5000), _finite(-5000, 5000), _finite(-300, 300)),
 )
 @example(_COINCIDENT_SCENE, 0.0, (0.0, 0.0), (1.0, 0.0, 0.0))
+@example(_LEVEL_SCENE, 0.0, (0.0, 0.0), (0.0, 0.0, 1.0))  # 1e-223 m below, lost likewise
 def test_rotating_and_translating_the_scene_changes_nothing(
     scene: tuple[Snapshot, FleetMemory],
     theta: float,

@@ -75,7 +75,10 @@ def _sampled(p: np.ndarray, w: np.ndarray, r: float, vo: float) -> tuple[bool, f
         leave_h = (np.hypot(p[0], p[1]) + r) / w_h
         leave_v = (np.abs(p[2]) + vo) / w_z
     t_max = float(min(leave_h, leave_v))
-    t = np.linspace(0.0, t_max if math.isfinite(t_max) else 0.0, 20001)
+    at_rest = w_h == 0.0 and w_z == 0.0
+    # Moving so slowly that the span overflows (1e308 s): nothing to sample.
+    assume(at_rest or math.isfinite(t_max))
+    t = np.linspace(0.0, 0.0 if at_rest else t_max, 20001)
     q = p[None, :] + t[:, None] * w[None, :]
     margin = np.minimum(r - np.hypot(q[:, 0], q[:, 1]), vo - np.abs(q[:, 2]))
     return bool(np.any(margin > 0.0)), float(np.max(margin))
