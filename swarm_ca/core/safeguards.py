@@ -81,6 +81,7 @@ def depth_inside(rel_pos_m: FloatArray, r_lat_m: FloatArray, vo_m: FloatArray) -
     return np.asarray(np.maximum(depth, 0.0), dtype=np.float64)
 
 
+_TIE_RAD = 1e-9
 COINCIDENT_M = 1e-3
 """Offsets below this count as none in the escape manoeuvre: horizontally, straight above or
 below; vertically, level (a bearing or a side over a sub-millimetre offset is rounding)."""
@@ -98,8 +99,9 @@ def escape_rates(
     """The range-opening manoeuvre of own-ships inside an intruder's protected volume.
 
     Horizontally the course turns toward the bearing away from the intruder (the direction of
-    own velocity that opens the horizontal range fastest), unless the intruder is within
-    ``COINCIDENT_M`` horizontally; vertically the flight-path angle goes
+    own velocity that opens the horizontal range fastest), to the right when it flies straight
+    at the intruder, not at all when the intruder is within ``COINCIDENT_M`` horizontally;
+    vertically the flight-path angle goes
     to ``sense * fpa_target`` and never against the sense. Both are proportional commands that
     reach their target in ``time_constant_s``; the command limits then saturate them.
 
@@ -125,6 +127,9 @@ def escape_rates(
     rh = np.hypot(dx, dy)
     away = np.arctan2(-dy, -dx)
     delta = np.remainder(away - course_rad + np.pi, 2.0 * np.pi) - np.pi
+    # Heading straight at the intruder: both turns open the range alike; turn right, as the
+    # production tie rule does, rather than by the rounding of the bearing.
+    delta = np.where(np.abs(np.abs(delta) - np.pi) <= _TIE_RAD, -np.pi, delta)
     # Straight above or below, to the precision of any position source: no horizontal
     # direction opens the range (and a bearing over a sub-millimetre offset is rounding).
     course_rate = np.where(rh > COINCIDENT_M, delta / time_constant_s, 0.0)

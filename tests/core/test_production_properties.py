@@ -278,6 +278,22 @@ _LEVEL_SCENE = (
     ),
     FleetMemory(np.arange(1, 5), np.zeros((4, 6), np.int64), np.zeros((4, 3))),
 )
+_HEAD_ON_ESCAPE_SCENE = (
+    Snapshot(
+        Traffic.create(
+            [1, 2, 3],
+            [[0.0, 1.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+            np.zeros(3),
+            [-1.5707963267948966, 0.0, 0.0],
+        ),
+        Traffic.create([1, 2], np.zeros((2, 3)), np.zeros(2), np.zeros(2)),
+    ),
+    FleetMemory(
+        np.arange(1, 4),
+        np.zeros((3, 6), np.int64),
+        np.array([[np.nan] * 3, [np.nan] * 3, [0.0] * 3]),
+    ),
+)
 _COINCIDENT_SCENE = (
     Snapshot(
         Traffic.create(
@@ -301,6 +317,8 @@ _COINCIDENT_SCENE = (
 )
 @example(_COINCIDENT_SCENE, 0.0, (0.0, 0.0), (1.0, 0.0, 0.0))
 @example(_LEVEL_SCENE, 0.0, (0.0, 0.0), (0.0, 0.0, 1.0))  # 1e-223 m below, lost likewise
+# Aircraft 1 escapes heading straight at aircraft 2 (1 m away): left or right by rounding.
+@example(_HEAD_ON_ESCAPE_SCENE, 1.0, (0.0, 39.0), (0.0, 0.0, 0.0))
 def test_rotating_and_translating_the_scene_changes_nothing(
     scene: tuple[Snapshot, FleetMemory],
     theta: float,

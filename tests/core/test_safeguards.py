@@ -122,6 +122,32 @@ def _escape(
     return float(c[0]), float(f[0]), int(s[0])
 
 
+@pytest.mark.parametrize("bearing", [0.0, 1.0, math.pi / 2, -2.5, math.pi, 3 * math.pi / 4])
+def test_escape_straight_at_the_intruder_turns_right_whatever_the_rounding(bearing: float) -> None:
+    # Flying straight at the intruder, left and right open the range alike: the escape turns
+    # right (clockwise, negative) at every bearing, instead of by the last bit of the bearing.
+    rel = (10.0 * math.cos(bearing), 10.0 * math.sin(bearing), 0.0)
+    course, _, _ = _escape(rel, bearing)
+    assert course == pytest.approx(-math.pi)
+
+
+@pytest.mark.parametrize(
+    ("rel", "course", "fpa_rate_sign"),
+    [
+        ((1e-228, 0.0, 0.0), 0.0, 1),  # coincident to rounding: no turn, climb
+        ((0.0, 0.0, 1e-223), 0.0, 1),  # level to rounding: climb
+        ((0.0, 0.0, 2e-3), 0.0, -1),  # 2 mm above: descend away
+        ((2e-3, 0.0, 0.0), 0.0, 1),  # 2 mm east, own course east: turn around (right)
+    ],
+)
+def test_escape_offsets_within_a_millimetre_are_none(
+    rel: tuple[float, float, float], course: float, fpa_rate_sign: int
+) -> None:
+    c, f, _ = _escape(rel, course)
+    assert c == (pytest.approx(-math.pi) if abs(rel[0]) > 1e-3 else 0.0)
+    assert np.sign(f) == fpa_rate_sign
+
+
 @pytest.mark.parametrize(
     ("rel", "turn"),
     [
