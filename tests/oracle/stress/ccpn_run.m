@@ -1,6 +1,7 @@
 % Oracle outputs of cc_pn_aa for the stress inputs, thesis and corrected, with four re-runs
-% perturbed by 1e-12 for the fragility rule. Called by stress.py.
-addpath(getenv('ORACLE_DIR'));
+% perturbed by 1e-12 for the fragility rule, and complex_risk (thesis vectors leave those out;
+% a latched violation never enters the cone loop). Called by stress.py.
+addpath(getenv('ORACLE_DIR'), fileparts(mfilename('fullpath')));
 cases = jsondecode(fileread(getenv('STRESS_INPUTS')));
 names = {'psidotc','gamdotc','acc','violation','evasion','evasionv','flag','flagv','sensvol','conflict','cflct_int','cflct_intv'};
 contn = {'x_O','y_O','z_O','V_O','vdot','psi0','gamma0','x_F','y_F','z_F','V_F','vfdot','psiF','gammaF','psidF','gammadF','Rl','VO'};
@@ -10,18 +11,14 @@ randn('seed', 7);
 for c = 1:numel(cases)
   if iscell(cases), a = cases{c}; else, a = cases(c); end
   rec = struct();
-  ok = true;
+  rec.risky = ~a.Fv && complex_risk(a.Rl, a.VO, a.x_O, a.y_O, a.z_O, a.x_F, a.y_F, a.z_F);
   modes = {'none', 'all'};
   for m = 1:2
     ccaa_fixes(modes{m});
     res = cell(5, 12); good = true;
     for rep = 1:5
       b = a;
-      if rep > 1
-        for q = 1:numel(contn)
-          v = b.(contn{q}); b.(contn{q}) = v.*(1+1e-12*randn(size(v))) + 1e-12*randn(size(v));
-        end
-      end
+      if rep > 1, b = stress_perturb(b, contn); end
       try
         o = cell(1, 12);
         [o{:}] = cc_pn_aa(b.x_O,b.y_O,b.z_O,b.V_O,b.vdot,b.psi0,b.gamma0,b.x_F(:),b.y_F(:),b.z_F(:),b.V_F(:),b.vfdot(:),b.psiF(:),b.gammaF(:),b.psidF(:),b.gammadF(:),b.Rl,b.VO,b.Fv,b.Fe,b.Fev,b.Ff,b.Ffv,b.Fsv(:));
@@ -37,17 +34,7 @@ for c = 1:numel(cases)
       continue;
     end
     frag = false;
-    for rep = 2:5
-      for q = 1:12
-        x = res{1, q}; y = res{rep, q};
-        if numel(x) ~= numel(y), frag = true; continue; end
-        if any(disc == q)
-          if any(x(:) ~= y(:)), frag = true; end
-        else
-          if any(abs(x(:) - y(:)) > 1e-6*(1+abs(x(:)))), frag = true; end
-        end
-      end
-    end
+    for rep = 2:5, frag = frag || stress_moved(res(1, :), res(rep, :), disc, []); end
     out = struct();
     for q = 1:12, out.(names{q}) = res{1, q}; end
     rec.(['out_' modes{m}]) = out;

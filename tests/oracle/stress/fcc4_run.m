@@ -1,6 +1,6 @@
 % Oracle outputs of f_collisioncone4 for the stress inputs, thesis (fixK10 off) and corrected (on),
 % with four re-runs perturbed by 1e-12 for the fragility rule. Called by stress.py.
-addpath(getenv('ORACLE_DIR'));
+addpath(getenv('ORACLE_DIR'), fileparts(mfilename('fullpath')));
 cases = jsondecode(fileread(getenv('STRESS_INPUTS')));
 names = {'eta_up','eta_dn','eta_up_dot','eta_dn_dot'};
 fid = fopen(getenv('STRESS_OUTPUT'), 'w');
@@ -26,16 +26,8 @@ for c = 1:numel(cases)
       if ~good, break; end
     end
     if ~good, rec.(['err_' modes{m}]) = 1; continue; end
-    frag = false;
-    for rep = 2:5
-      for q = 1:4
-        u = res{1, q}; v = res{rep, q};
-        if numel(u) ~= numel(v), frag = true; continue; end
-        d = abs(u(:) - v(:));
-        if q <= 2, d = min(d, abs(2*pi - d)); end   % bounds modulo 2*pi
-        if any(d > 1e-6*(1+abs(u(:)))), frag = true; end
-      end
-    end
+    frag = false;   % the bounds (outputs 1, 2) modulo 2*pi
+    for rep = 2:5, frag = frag || stress_moved(res(1, :), res(rep, :), [], [1 2]); end
     out = struct(); for q = 1:4, out.(names{q}) = res{1, q}; end
     rec.(['out_' modes{m}]) = out; rec.(['frag_' modes{m}]) = frag;
   end

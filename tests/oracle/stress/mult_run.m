@@ -1,6 +1,6 @@
 % Oracle outputs of mult_uas_aa (cleared state) for the stress inputs, thesis and corrected,
 % with four re-runs perturbed by 1e-12 for the fragility rule, and complex_risk. Called by stress.py.
-addpath(getenv('ORACLE_DIR'));
+addpath(getenv('ORACLE_DIR'), fileparts(mfilename('fullpath')));
 cases = jsondecode(fileread(getenv('STRESS_INPUTS')));
 names = {'alphadotc','gammadotc','vdotc','pdcKOUT','tcKOUT','vcKOUT','r','rh','rv','rdot','conflict','cflct_array','cflct_arrayv'};
 cont = {'V_ALL','x_ALL','y_ALL','z_ALL','alpha_ALL','gamma_ALL','vdot_ALL','alphadot_ALL','gammadot_ALL'};
@@ -24,8 +24,8 @@ for c = 1:numel(cases)
     for rep = 1:5
       b = in;
       if rep > 1
-        for q = 1:numel(cont), v = b.(cont{q}); b.(cont{q}) = v.*(1+1e-12*randn(size(v))) + 1e-12*randn(size(v)); end
-        if hasnc, for q = 1:numel(ncn), v = b.noncoop.(ncn{q}); b.noncoop.(ncn{q}) = v.*(1+1e-12*randn(size(v))) + 1e-12*randn(size(v)); end, end
+        b = stress_perturb(b, cont);
+        if hasnc, b.noncoop = stress_perturb(b.noncoop, ncn); end
       end
       args = {b.Rl,b.VO,b.DMAX,b.dt,b.V_ALL(:),b.x_ALL(:),b.y_ALL(:),b.z_ALL(:),b.alpha_ALL(:),b.gamma_ALL(:),b.vdot_ALL(:),b.alphadot_ALL(:),b.gammadot_ALL(:)};
       if hasnc, for q = 1:numel(ncn), args{end+1} = b.noncoop.(ncn{q})(:); end, end
@@ -44,14 +44,7 @@ for c = 1:numel(cases)
       rec.(['err_' modes{m}]) = msg; continue;
     end
     frag = false;
-    for rep = 2:5
-      for q = 1:13
-        x = res{1, q}; y = res{rep, q};
-        if numel(x) ~= numel(y), frag = true; continue; end
-        if any(disc == q), if any(x(:) ~= y(:)), frag = true; end
-        else, if any(abs(x(:) - y(:)) > 1e-6*(1+abs(x(:)))), frag = true; end, end
-      end
-    end
+    for rep = 2:5, frag = frag || stress_moved(res(1, :), res(rep, :), disc, []); end
     out = struct(); for q = 1:13, out.(names{q}) = res{1, q}; end
     rec.(['out_' modes{m}]) = out; rec.(['frag_' modes{m}]) = frag;
   end

@@ -1,7 +1,7 @@
 % Call sequences of the ideal simulation (thesis mode) for the stress scenarios, replayed in
 % corrected mode, and three perturbed replays per mode for the first fragile step (the oracle's
 % rule for sequences). Truncated before the first complex_risk step. Called by stress.py.
-addpath(getenv('ORACLE_DIR'));
+addpath(getenv('ORACLE_DIR'), fileparts(mfilename('fullpath')));
 scen = jsondecode(fileread(getenv('STRESS_INPUTS')));
 fid = fopen(getenv('STRESS_OUTPUT'), 'w');
 randn('seed', 17);
@@ -31,8 +31,8 @@ for s = 1:numel(scen)
       for k = 1:K
         in = steps{k}.inputs;
         if rep > 0
-          for q = 1:numel(cont), v = in.(cont{q}); in.(cont{q}) = v.*(1+1e-12*randn(size(v))) + 1e-12*randn(size(v)); end
-          if isfield(in, 'noncoop'), for q = 1:numel(ncn), v = in.noncoop.(ncn{q}); in.noncoop.(ncn{q}) = v.*(1+1e-12*randn(size(v))) + 1e-12*randn(size(v)); end, end
+          in = stress_perturb(in, cont);
+          if isfield(in, 'noncoop'), in.noncoop = stress_perturb(in.noncoop, ncn); end
         end
         args = {in.Rl,in.VO,in.DMAX,in.dt,in.V_ALL,in.x_ALL,in.y_ALL,in.z_ALL,in.alpha_ALL,in.gamma_ALL,in.vdot_ALL,in.alphadot_ALL,in.gammadot_ALL};
         if isfield(in, 'noncoop'), for q = 1:numel(ncn), args{end+1} = in.noncoop.(ncn{q}); end, end
@@ -48,16 +48,9 @@ for s = 1:numel(scen)
           if m == 2
             steps{k}.outputs_corrected = out; steps{k}.state_after_corrected = o{14};
           end
-          ref{k} = out;
+          ref{k} = o(1:13);
         else
-          diff = false;
-          for q = 1:13
-            u = ref{k}.(onames{q}); v = out.(onames{q});
-            if numel(u) ~= numel(v), diff = true; continue; end
-            if q >= 11, if any(u(:) ~= v(:)), diff = true; end
-            else, if any(abs(u(:) - v(:)) > 1e-6*(1+abs(u(:)))), diff = true; end, end
-          end
-          if diff
+          if stress_moved(ref{k}, o(1:13), 11:13, [])
             if ffs(m) < 0 || k - 1 < ffs(m), ffs(m) = k - 1; end
             break;
           end

@@ -258,16 +258,11 @@ def main() -> int:
         ]
         ccpn_cases, mult_cases, stops = [], [], []
         for inp, rec in zip(ccpn_in, ccpn_out, strict=True):
-            if _complex_risk(inp):
-                rec = {k: v for k, v in rec.items() if k not in ("out_none", "frag_none")}
             ccpn_cases.append(_case({"kind": "stress", "inputs": inp}, rec))
         for inp, rec in zip(mult_in, mult_out, strict=True):
             if "err_none" in rec:
                 stops.append(inp)
-            case = {"kind": "stress", **inp}
-            if rec.get("risky") or "out_none" not in rec:
-                rec = {k: v for k, v in rec.items() if k not in ("out_none", "frag_none")}
-            mult_cases.append(_case(case, rec))
+            mult_cases.append(_case({"kind": "stress", **inp}, rec))
         vectors = work / "vectors"
         vectors.mkdir()
         for name, cases in (
@@ -318,28 +313,15 @@ def main() -> int:
     return 0 if ok else 1
 
 
-def _complex_risk(inp: dict[str, Any]) -> bool:
-    """The oracle's ``complex_risk`` for one ``cc_pn_aa`` call (left out of thesis vectors).
-
-    Its cone loop meets an intruder horizontally within R before any violation; a latched
-    violation never enters the loop.
-    """
-    if inp["Fv"] == 1.0:
-        return False
-    for x, y, z in zip(inp["x_F"], inp["y_F"], inp["z_F"], strict=True):
-        rh = math.hypot(x - inp["x_O"], y - inp["y_O"])
-        r = math.hypot(rh, z - inp["z_O"])
-        if r <= inp["Rl"] and z - inp["VO"] < inp["z_O"] < z + inp["VO"]:
-            return False
-        if rh <= inp["Rl"] or rh < 1e-6:
-            return True
-    return False
-
-
 def _case(case: dict[str, Any], rec: dict[str, Any]) -> dict[str, Any]:
-    """A vector-file case: thesis and corrected outputs (None where left out) and fragility."""
+    """A vector-file case: thesis and corrected outputs and fragility.
+
+    Outputs are None where the oracle gave none (it stopped) or leaves the state out of its
+    thesis vectors (``complex_risk``: Octave is not MATLAB there).
+    """
     for mode, key in (("none", ""), ("all", "_corrected")):
-        case["outputs" + key] = rec.get(f"out_{mode}")
+        left_out = mode == "none" and bool(rec.get("risky"))
+        case["outputs" + key] = None if left_out else rec.get(f"out_{mode}")
         case["fragile" + key] = bool(rec.get(f"frag_{mode}", True))
     return case
 
