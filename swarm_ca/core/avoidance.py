@@ -45,8 +45,10 @@ from swarm_ca.core.cones import Cones, cone_bounds, heading_may_collide
 from swarm_ca.core.corrections import Corrections
 from swarm_ca.core.guidance import heading_inside, pn_command, select_bound, tie_break
 from swarm_ca.core.planes import (
+    CommonTerms,
     HorizontalGeometry,
     PairKinematics,
+    VerticalGeometry,
     common_terms,
     horizontal_geometry,
     horizontal_range,
@@ -253,10 +255,21 @@ def _decide_screened(
         # The gate needs one intruder within the range listed in both planes; being listed in
         # a plane needs its cone to contain the heading or the own-ship inside its circle
         # (rectangle). A latched evasion alone lists nobody, so it does not make a candidate.
-        rows_h = np.flatnonzero(hit)
-        joint = np.zeros(n_pairs, dtype=np.bool_)
-        joint[rows_h] = _vertical_hit(kin.take(rows_h), corr, gamma[seg[rows_h]])
-        candidate = np.bincount(seg[joint], minlength=n_seg) > 0
+        rows_h = hit.nonzero()[0]
+        if 2 * rows_h.shape[0] >= n_pairs:
+            # Most pairs pass: the vertical test on all of them (the same values per pair),
+            # with geometry that _decide reuses if every own-ship is a candidate.
+            common = common_terms(kin)
+            vgeo = vertical_geometry(kin, corr, common)
+            joint = hit & _vertical_hit(vgeo, gamma[seg])
+            candidate = np.bincount(seg[joint], minlength=n_seg) > 0
+            if candidate.all():
+                return _decide(kin, seg, n_seg, flags, corr, opts, (common, vgeo))
+        else:
+            vgeo_h = vertical_geometry(kin.take(rows_h), corr)
+            joint = np.zeros(n_pairs, dtype=np.bool_)
+            joint[rows_h] = _vertical_hit(vgeo_h, gamma[seg[rows_h]])
+            candidate = np.bincount(seg[joint], minlength=n_seg) > 0
     if candidate.all():
         return _decide(kin, seg, n_seg, flags, corr, opts)
 
@@ -342,14 +355,13 @@ def _empty(cls: type[_D]) -> _D:
     return cls(**kw)
 
 
-def _vertical_hit(kin: PairKinematics, corr: Corrections, fpa_rad: FloatArray) -> BoolArray:
+def _vertical_hit(vgeo: VerticalGeometry, fpa_rad: FloatArray) -> BoolArray:
     """Per pair: the vertical cone may contain the flight-path angle, or no cone is usable.
 
     Decided without the cone (:func:`~swarm_ca.core.cones.heading_may_collide` with the
     plane's inputs and eta = gamma - phi), as the horizontal screen; the own-ship inside the
     rectangle counts as a hit.
     """
-    vgeo = vertical_geometry(kin, corr)
     hit = heading_may_collide(
         vgeo.mu_v_rad, vgeo.inv_nu_v, vgeo.p_v, fpa_rad - vgeo.phi_rad, rel_tol=_SCREEN_TOL
     )
@@ -403,8 +415,13 @@ def _decide(
     flags: OwnFlags,
     corr: Corrections,
     opts: GuidanceOptions,
+    known: tuple[CommonTerms, VerticalGeometry] | None = None,
 ) -> Decisions:
-    common = common_terms(kin)
+    """:func:`decide` on every own-ship, unscreened.
+
+    ``known`` may pass the pairs' common terms and vertical geometry computed already.
+    """
+    common = common_terms(kin) if known is None else known[0]
     geo = horizontal_geometry(kin, corr, common)
     n_pairs = seg.shape[0]
     pair_idx = np.arange(n_pairs)
@@ -437,7 +454,7 @@ def _decide(
     fuse = n_pairs <= _FUSE_MAX_PAIRS or not opts.skip_clear
     if fuse:
         v_rows = pair_idx
-        vgeo = vertical_geometry(kin, corr, common)
+        vgeo = vertical_geometry(kin, corr, common) if known is None else known[1]
         v_in = (
             vgeo.mu_v_rad,
             vgeo.inv_nu_v,
@@ -714,17 +731,17 @@ def _plane(
     ci = chooser[has]
     up_r, dn_r = cones.up_rate_radps[ci], cones.dn_rate_radps[ci]
     v_ci = vertical[ci]
-    table = np.where(
-        v_ci,
-        select_bound(up_r, dn_r, vertical=True),
-        select_bound(up_r, dn_r, vertical=False),
-    )
+    table = select_bound(up_r, dn_r, vertical=v_ci)
     if opts.tie_rel_tol is not None and ci.size:
-        args = (table, cones.up_rad[ci], cones.dn_rad[ci], up_r, dn_r, heading_rad[has])
-        table = np.where(
-            v_ci,
-            tie_break(*args, vertical=True, rel_tol=opts.tie_rel_tol),
-            tie_break(*args, vertical=False, rel_tol=opts.tie_rel_tol),
+        table = tie_break(
+            table,
+            cones.up_rad[ci],
+            cones.dn_rad[ci],
+            up_r,
+            dn_r,
+            heading_rad[has],
+            vertical=v_ci,
+            rel_tol=opts.tie_rel_tol,
         )
     fresh = np.zeros(n_all, dtype=np.int64)
     fresh[has] = table

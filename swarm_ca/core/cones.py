@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from swarm_ca.core.angles import TWO_PI, mod_2pi
+from swarm_ca.core.arrays import columns
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -172,10 +173,10 @@ def cone_bounds(
     dn0 = np.where(only22, n22.dn, n21.dn)
     dn0_dot = np.where(only22, n22.dn_dot, n21.dn_dot)
     # Slot 1: the second piece of a split cone, [N22_dn -> N21_up] (thesis order).
-    up = np.stack((up0, n21.up), axis=1)
-    dn = np.stack((dn0, n22.dn), axis=1)
-    up_dot = np.stack((up0_dot, n21.up_dot), axis=1)
-    dn_dot = np.stack((dn0_dot, n22.dn_dot), axis=1)
+    up = columns(up0, n21.up)
+    dn = columns(dn0, n22.dn)
+    up_dot = columns(up0_dot, n21.up_dot)
+    dn_dot = columns(dn0_dot, n22.dn_dot)
     count = (single | only22 | only21 | full).astype(np.int64) + 2 * split
     if exact.any():
         _exact_intersection(exact, n21, n22, asin_a1, asin_a2, up, dn, up_dot, dn_dot, count)

@@ -69,6 +69,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from swarm_ca.core.arrays import clip_abs, columns
 from swarm_ca.core.avoidance import Decisions, GuidanceOptions, OwnFlags, decide
 from swarm_ca.core.coordination import coordinate_vertical
 from swarm_ca.core.corrections import CORRECTED
@@ -448,8 +449,8 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
     fpa = pick(ac.fpa_rad, tr.fpa_rad)
     if params.min_speed_rule:
         own_speed = np.maximum(own_speed, params.min_speed_mps)
-        own_fpa = np.clip(own_fpa, -params.max_abs_fpa_rad, params.max_abs_fpa_rad)
-        fpa = np.clip(fpa, -params.max_abs_fpa_rad, params.max_abs_fpa_rad)
+        own_fpa = clip_abs(own_fpa, params.max_abs_fpa_rad)
+        fpa = clip_abs(fpa, params.max_abs_fpa_rad)
         static = speed < params.stationary_speed_mps
         speed = np.where(static, 0.0, speed)
         accel = np.where(static, 0.0, accel)
@@ -476,7 +477,7 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
         r_lat_m=pick(vol(ac, "r_lat_m", params.r_lat_m), vol(tr, "r_lat_m", params.r_lat_m)),
         vo_m=pick(vol(ac, "vo_m", params.vo_m), vol(tr, "vo_m", params.vo_m)),
     )
-    own_flags = OwnFlags(*(flags[:, k].copy() for k in range(5)))
+    own_flags = OwnFlags(*flags[:, :5].T.copy())
     d = decide(kin, seg, n_own, own_flags, CORRECTED, _guidance(params))
 
     # Rule 7, the DMAX gate (CORRECTIONS K4): keep the command iff some intruder in both
@@ -486,9 +487,8 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
     gate = np.bincount(seg[close], minlength=n_own) > 0
     conflict = d.conflict & gate
     gated = d.conflict & ~gate
-    new_flags = np.stack(
-        [d.violation, d.evasion_h, d.evasion_v, d.bound_h, d.bound_v, np.zeros(n_own, np.int64)],
-        axis=1,
+    new_flags = columns(
+        d.violation, d.evasion_h, d.evasion_v, d.bound_h, d.bound_v, np.zeros(n_own, np.int64)
     )
     new_flags[gated] = 0
     listed = (d.listed_h | d.listed_v) & conflict[seg]
@@ -554,13 +554,10 @@ def _safeguards(
     n_own = out.conflict.shape[0]
 
     def rel_pos(rows: IntArray) -> FloatArray:
-        return np.stack(
-            (
-                kin.x_m[rows] - kin.own_x_m[rows],
-                kin.y_m[rows] - kin.own_y_m[rows],
-                kin.z_m[rows] - kin.own_z_m[rows],
-            ),
-            axis=1,
+        return columns(
+            kin.x_m[rows] - kin.own_x_m[rows],
+            kin.y_m[rows] - kin.own_y_m[rows],
+            kin.z_m[rows] - kin.own_z_m[rows],
         )
 
     def intruder_vel(rows: IntArray) -> FloatArray:
@@ -623,7 +620,7 @@ def _safeguards(
                 grow * kin.r_lat_m[rows],
                 np.full(rows.shape[0], np.inf),
             )
-            hold[np.unique(seg[rows[near]])] = True
+            hold[seg[rows[near]]] = True
         for col in (3, 4):
             keep = hold & (out.flags[:, col] == 0)
             out.flags[keep, col] = flags_in[keep, col]
@@ -635,7 +632,7 @@ def _safeguards(
             crossing = enters_cylinder(
                 rel_pos(rows), intruder_vel(rows), kin.r_lat_m[rows], kin.vo_m[rows]
             )
-            out.accel[np.unique(seg[rows[crossing]])] = 0.0
+            out.accel[seg[rows[crossing]]] = 0.0
     return out
 
 
@@ -673,9 +670,9 @@ def _finish(
     accel = np.where(bad, 0.0, accel)
     if params.limits is not None:
         lim = params.limits
-        course_rate = np.clip(course_rate, -lim.turn_rate_max_radps, lim.turn_rate_max_radps)
-        fpa_rate = np.clip(fpa_rate, -lim.fpa_rate_max_radps, lim.fpa_rate_max_radps)
-        accel = np.clip(accel, -lim.accel_max_mps2, lim.accel_max_mps2)
+        course_rate = clip_abs(course_rate, lim.turn_rate_max_radps)
+        fpa_rate = clip_abs(fpa_rate, lim.fpa_rate_max_radps)
+        accel = clip_abs(accel, lim.accel_max_mps2)
     speed = ac.speed_mps[rows]
     fpa = ac.fpa_rad[rows]
     course = ac.course_rad[rows]
@@ -688,8 +685,8 @@ def _finish(
     if params.min_speed_rule:
         # Never command a negative speed or a pitch past the evaluated flight-path envelope.
         speed_cmd = np.maximum(speed_cmd, 0.0)
-        pitch = np.clip(pitch, -params.max_abs_fpa_rad, params.max_abs_fpa_rad)
-    kestrel = np.stack((-course_rate, pitch, speed_cmd), axis=1)
+        pitch = clip_abs(pitch, params.max_abs_fpa_rad)
+    kestrel = columns(-course_rate, pitch, speed_cmd)
     lead_course = course + course_rate * params.setpoint_lead_s
     setpoint = velocity_enu(speed_cmd, lead_course, pitch)
     return course_rate, fpa_rate, accel, kestrel, setpoint, degenerate

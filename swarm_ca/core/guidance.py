@@ -73,7 +73,7 @@ def heading_inside(
 
 
 def select_bound(
-    up_rate_radps: FloatArray, dn_rate_radps: FloatArray, *, vertical: bool
+    up_rate_radps: FloatArray, dn_rate_radps: FloatArray, *, vertical: bool | BoolArray
 ) -> IntArray:
     """Guidance bound by Table 3-1 (horizontal) or the App. H rows of Table 3-2 (vertical).
 
@@ -81,6 +81,7 @@ def select_bound(
     compare their magnitudes. In the horizontal plane, bounds moving apart (opposite signs)
     steer on the faster bound and bounds moving together on the slower one. The vertical code
     picks the opposite row to Table 3-2 in the opposite-sign columns (FIXES K1), in every layer.
+    ``vertical`` is one plane for every cone or a per-cone mask (True: vertical).
 
     Returns
     -------
@@ -99,7 +100,12 @@ def select_bound(
     col4 = (u <= 0.0) & (d <= 0.0)
     # Horizontal: bounds moving apart (columns 1, 2) steer on the faster bound, together (3, 4)
     # on the slower. Vertical (K1 rows): columns 1 and 4 on the slower, 2 and 3 on the faster.
-    slower = col1 | (col4 & ~col2 & ~col3) if vertical else (col3 | col4) & ~col1 & ~col2
+    slower_v = col1 | (col4 & ~col2 & ~col3)
+    slower_h = (col3 | col4) & ~col1 & ~col2
+    if isinstance(vertical, bool):
+        slower = slower_v if vertical else slower_h
+    else:
+        slower = np.where(vertical, slower_v, slower_h)
     pick_up = np.where(slower, up_slower, ~up_slower)
     out = np.where(pick_up, int(Bound.UPPER), int(Bound.LOWER))
     return np.where(col1 | col2 | col3 | col4, out, 0).astype(np.int64)
@@ -141,7 +147,7 @@ def tie_break(
     dn_rate_radps: FloatArray,
     heading_rad: FloatArray,
     *,
-    vertical: bool,
+    vertical: bool | BoolArray,
     rel_tol: float,
 ) -> IntArray:
     """Deterministic choice when the two bound rates are equal in magnitude (production rule).
@@ -151,7 +157,7 @@ def tie_break(
     this rule picks the bound whose command turns right (clockwise, the rules of the air for a
     head-on encounter) in the horizontal plane and climbs in the vertical plane; vertical senses
     are then set by the coordination by vehicle id. If both bounds command the same hand the
-    table's choice stands.
+    table's choice stands. ``vertical`` is one plane for every cone or a per-cone mask.
     """
     mag_u = np.abs(up_rate_radps)
     mag_d = np.abs(dn_rate_radps)
@@ -159,11 +165,14 @@ def tie_break(
     # Sign of the PN rate command per bound: -rate * cos(bound - heading).
     s_up = -up_rate_radps * np.cos(up_rad - heading_rad)
     s_dn = -dn_rate_radps * np.cos(dn_rad - heading_rad)
-    if vertical:
-        prefer_up = (s_up > 0.0) & ~(s_dn > 0.0)
-        prefer_dn = (s_dn > 0.0) & ~(s_up > 0.0)
+    # The preferred hand: climbing (positive) vertically, turning right (negative) horizontally.
+    if isinstance(vertical, bool):
+        good_up = s_up > 0.0 if vertical else s_up < 0.0
+        good_dn = s_dn > 0.0 if vertical else s_dn < 0.0
     else:
-        prefer_up = (s_up < 0.0) & ~(s_dn < 0.0)
-        prefer_dn = (s_dn < 0.0) & ~(s_up < 0.0)
+        good_up = np.where(vertical, s_up > 0.0, s_up < 0.0)
+        good_dn = np.where(vertical, s_dn > 0.0, s_dn < 0.0)
+    prefer_up = good_up & ~good_dn
+    prefer_dn = good_dn & ~good_up
     out = np.where(tie & prefer_up, int(Bound.UPPER), chosen)
     return np.asarray(np.where(tie & prefer_dn, int(Bound.LOWER), out), dtype=np.int64)

@@ -111,7 +111,9 @@ class VerticalGeometry:
 
 
 @dataclass(frozen=True, slots=True)
-class _Common:
+class CommonTerms:
+    """Terms of every pair that both planes use (:func:`common_terms`)."""
+
     alpha: FloatArray
     gamma: FloatArray
     beta: FloatArray
@@ -132,12 +134,12 @@ class _Common:
     cos_gamma: FloatArray
     cos_chi: FloatArray
 
-    def take(self, rows: NDArray[np.int64]) -> _Common:
+    def take(self, rows: NDArray[np.int64]) -> CommonTerms:
         """The terms of the pairs at ``rows``."""
-        return _Common(*(getattr(self, f)[rows] for f in _COMMON_FIELDS))
+        return CommonTerms(*(getattr(self, f)[rows] for f in _COMMON_TERMS_FIELDS))
 
 
-_COMMON_FIELDS = tuple(_Common.__dataclass_fields__)
+_COMMON_TERMS_FIELDS = tuple(CommonTerms.__dataclass_fields__)
 
 
 def horizontal_range(dx: FloatArray, dy: FloatArray) -> FloatArray:
@@ -164,7 +166,7 @@ def violation_of(
     )
 
 
-def common_terms(k: PairKinematics) -> _Common:
+def common_terms(k: PairKinematics) -> CommonTerms:
     """Terms both planes use (wrapped angles, relative position, velocity components)."""
     alpha = k.own_course_rad
     gamma = k.own_fpa_rad
@@ -178,7 +180,7 @@ def common_terms(k: PairKinematics) -> _Common:
     dx = k.x_m - k.own_x_m
     dy = k.y_m - k.own_y_m
     intruder_term = np.divide(k.accel_mps2, v_f, out=np.zeros_like(v_f), where=v_f != 0.0)
-    return _Common(
+    return CommonTerms(
         alpha=alpha,
         gamma=gamma,
         beta=beta,
@@ -202,7 +204,7 @@ def common_terms(k: PairKinematics) -> _Common:
 
 
 def horizontal_geometry(
-    k: PairKinematics, corr: Corrections, common: _Common | None = None
+    k: PairKinematics, corr: Corrections, common: CommonTerms | None = None
 ) -> HorizontalGeometry:
     """Collision-cone parameters of every pair in the horizontal plane.
 
@@ -252,7 +254,7 @@ def horizontal_geometry(
 
 
 def vertical_geometry(
-    k: PairKinematics, corr: Corrections, common: _Common | None = None
+    k: PairKinematics, corr: Corrections, common: CommonTerms | None = None
 ) -> VerticalGeometry:
     """Collision-cone parameters of every pair in the vertical plane of the own heading.
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from swarm_ca.core.arrays import columns
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
@@ -18,13 +20,10 @@ IntArray = NDArray[np.int64]
 def velocity_enu(speed_mps: FloatArray, course_rad: FloatArray, fpa_rad: FloatArray) -> FloatArray:
     """ENU velocities (n, 3) of speeds, courses (counter-clockwise from east) and fpas (up)."""
     cos_g = np.cos(fpa_rad)
-    return np.stack(
-        (
-            speed_mps * cos_g * np.cos(course_rad),
-            speed_mps * cos_g * np.sin(course_rad),
-            speed_mps * np.sin(fpa_rad),
-        ),
-        axis=1,
+    return columns(
+        speed_mps * cos_g * np.cos(course_rad),
+        speed_mps * cos_g * np.sin(course_rad),
+        speed_mps * np.sin(fpa_rad),
     )
 
 

@@ -479,6 +479,35 @@ def test_tie_break_keeps_the_table_when_both_bounds_turn_the_same_hand() -> None
         assert _tie(chosen, 0.3, -0.3, 0.05, 0.05, vertical=True) == chosen
 
 
+@PROPERTY
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from([UP, DN]), angles, angles, rates | st.just(0.0), rates, st.booleans()
+        ),
+        max_size=20,
+    ),
+    st.sampled_from([1e-9, 0.5]),
+)
+def test_plane_masks_are_each_plane_alone(
+    rows: list[tuple[int, float, float, float, float, bool]], rel_tol: float
+) -> None:
+    # The decision passes a per-cone plane mask: each cone gets its own plane's answer.
+    chosen, up, dn, u, d, vertical = (np.array(c) for c in zip(*rows, strict=True)) if rows else (
+        np.zeros(0, np.int64), *(np.zeros(0) for _ in range(4)), np.zeros(0, np.bool_)
+    )
+    d = np.where(np.arange(len(rows)) % 3 == 0, -u, d)  # a share of exact ties
+    heading = np.zeros(len(rows))
+    for plane in (False, True):
+        sel = vertical == plane
+        want = select_bound(u[sel], d[sel], vertical=plane)
+        assert select_bound(u, d, vertical=vertical)[sel].tolist() == want.tolist()
+        args = (chosen, up, dn, u, d, heading)
+        got = tie_break(*args, vertical=vertical, rel_tol=rel_tol)[sel]
+        alone = tie_break(*(a[sel] for a in args), vertical=plane, rel_tol=rel_tol)
+        assert got.tolist() == alone.tolist()
+
+
 # ------------------------------------------------------------------------------ the sorts
 @st.composite
 def sort_inputs(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray]:
