@@ -7,10 +7,12 @@ same values (and dtypes) with one allocation and plain ufuncs.
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 import numpy as np
 from numpy.typing import NDArray
 
-_T = np.float64 | np.int64 | np.bool_
+_T = TypeVar("_T", np.float64, np.int64, np.bool_)
 
 
 def columns(*cols: NDArray[_T]) -> NDArray[_T]:

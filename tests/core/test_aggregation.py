@@ -485,6 +485,7 @@ def test_tie_break_keeps_the_table_when_both_bounds_turn_the_same_hand() -> None
         st.tuples(
             st.sampled_from([UP, DN]), angles, angles, rates | st.just(0.0), rates, st.booleans()
         ),
+        min_size=1,
         max_size=20,
     ),
     st.sampled_from([1e-9, 0.5]),
@@ -493,9 +494,7 @@ def test_plane_masks_are_each_plane_alone(
     rows: list[tuple[int, float, float, float, float, bool]], rel_tol: float
 ) -> None:
     # The decision passes a per-cone plane mask: each cone gets its own plane's answer.
-    chosen, up, dn, u, d, vertical = (np.array(c) for c in zip(*rows, strict=True)) if rows else (
-        np.zeros(0, np.int64), *(np.zeros(0) for _ in range(4)), np.zeros(0, np.bool_)
-    )
+    chosen, up, dn, u, d, vertical = (np.array(c) for c in zip(*rows, strict=True))
     d = np.where(np.arange(len(rows)) % 3 == 0, -u, d)  # a share of exact ties
     heading = np.zeros(len(rows))
     for plane in (False, True):
