@@ -179,7 +179,7 @@ def union_arcs(cones: ConeList, n_seg: int) -> Union:
     new_max = ~has_prev | (key > prev)
     end_member = np.maximum.accumulate(np.where(new_max, idx, -1))
     comp = np.cumsum(new_comp) - 1
-    comp_start_pos = np.flatnonzero(new_comp)
+    comp_start_pos = new_comp.nonzero()[0]
     n_comp = comp_start_pos.shape[0]
     comp_last_pos = np.concatenate((comp_start_pos[1:] - 1, [n - 1]))
     comp_seg = g_o[comp_start_pos]
@@ -213,10 +213,11 @@ def union_arcs(cones: ConeList, n_seg: int) -> Union:
     owner = target[comp]
     dn_src = order[comp_start_pos[owner]]
     up_src = order[em[owner]]
-    single = np.bincount(cones.seg, minlength=n_seg)[g_o] < 2
+    counts = np.bincount(cones.seg, minlength=n_seg)
+    single = counts[g_o] < 2
     dn_src = np.where(single, order, dn_src)
     up_src = np.where(single, order, up_src)
-    full &= np.bincount(cones.seg, minlength=n_seg) >= 2
+    full &= counts >= 2
 
     up = cones.up_rad.copy()
     dn = cones.dn_rad.copy()

@@ -256,9 +256,9 @@ def _decide_screened(
         # a plane needs its cone to contain the heading or the own-ship inside its circle
         # (rectangle). A latched evasion alone lists nobody, so it does not make a candidate.
         rows_h = hit.nonzero()[0]
-        if 2 * rows_h.shape[0] >= n_pairs:
-            # Most pairs pass: the vertical test on all of them (the same values per pair),
-            # with geometry that _decide reuses if every own-ship is a candidate.
+        if n_pairs <= _FUSE_MAX_PAIRS or 2 * rows_h.shape[0] >= n_pairs:
+            # Few pairs, or most pass: the vertical test on all of them (the same values per
+            # pair), with geometry that _decide reuses if every own-ship is a candidate.
             common = common_terms(kin)
             vgeo = vertical_geometry(kin, corr, common)
             joint = hit & _vertical_hit(vgeo, gamma[seg])
@@ -284,8 +284,8 @@ def _decide_screened(
         np.int64
     )
 
-    segs = np.flatnonzero(candidate)
-    rows = np.flatnonzero(candidate[seg])
+    segs = candidate.nonzero()[0]
+    rows = candidate[seg].nonzero()[0]
     renum = np.cumsum(candidate) - 1
     if segs.shape[0]:
         sub = _decide(
@@ -480,7 +480,7 @@ def _decide(
         hit = _contains_heading(cones_h, keep_h, geo.th_rad, alpha[seg])
         candidate &= (flags.evasion_h == 1) | _any(seg, hit | seen_h, n_seg)
     if not fuse:
-        v_rows = np.flatnonzero(candidate[seg])
+        v_rows = candidate[seg].nonzero()[0]
         vgeo = vertical_geometry(kin.take(v_rows), corr, common.take(v_rows))
         cones_v = cone_bounds(
             vgeo.mu_v_rad,
@@ -668,7 +668,7 @@ class _PlaneResult:
 
     def trace(self, mask: BoolArray, per_pair: IntArray, seg0: int, pair0: int) -> PlaneTrace:
         """One plane's part, renumbered to own-ships 0..S-1 and pairs 0..P-1."""
-        c = self.cones.take(np.flatnonzero(mask))
+        c = self.cones.take(mask.nonzero()[0])
         c = ConeList(
             c.seg - seg0, c.pair - pair0, c.up_rad, c.dn_rad, c.up_rate_radps, c.dn_rate_radps
         )
@@ -706,7 +706,7 @@ def _plane(
             drop = union.full[cones.seg]
             seen = seen.copy()
             seen[cones.pair[drop & own_has]] = True
-            keep = np.flatnonzero(~drop)
+            keep = (~drop).nonzero()[0]
             cones = cones.take(keep)
             own_has = own_has[keep]
     else:
@@ -725,7 +725,7 @@ def _plane(
         )
 
     # Rule 4: the bound, latched or chosen now by one cone's rates.
-    candidates = np.flatnonzero(inside) if corr.k16_latch_containing_cone else None
+    candidates = inside.nonzero()[0] if corr.k16_latch_containing_cone else None
     chooser = _first_per_segment(cseg, n_all, candidates)
     has = chooser >= 0
     ci = chooser[has]
@@ -793,10 +793,10 @@ def _choose(
         key = np.where(s * rate > 0.0, np.abs(rate), np.inf)
         best = np.full(n_seg, np.inf)
         np.minimum.at(best, seg, key)
-        at_best = np.flatnonzero(key == best[seg])
+        at_best = (key == best[seg]).nonzero()[0]
         pick = np.full(n_seg, n, dtype=np.int64)
         np.minimum.at(pick, seg[at_best], at_best)
-        ok = np.flatnonzero(best < np.inf)
+        ok = (best < np.inf).nonzero()[0]
         out_rate[ok] = rate[pick[ok]]
         out_along[ok] = along[pick[ok]]
     return out_rate, out_along, sign != 0

@@ -275,7 +275,7 @@ def _exact_intersection(
     thesis's own bound values and rates. Order: the piece starting at N21_dn, then the one
     starting at N22_dn (the thesis's split order); ``up`` is moved by 2*pi so |up - dn| < 2*pi.
     """
-    idx = np.flatnonzero(mask)
+    idx = mask.nonzero()[0]
     u1, d1, u1d, d1d = n21.up[idx], n21.dn[idx], n21.up_dot[idx], n21.dn_dot[idx]
     u2, d2, u2d, d2d = n22.up[idx], n22.dn[idx], n22.up_dot[idx], n22.dn_dot[idx]
     len1 = PI - 2.0 * asin_a1[idx]

@@ -569,7 +569,7 @@ def _safeguards(
         inside = d.geometry.violation
         blocked = d.horizontal.plane_conflict & d.vertical.plane_conflict & inside_dmax
         blocked &= ~out.conflict[seg]
-        candidate = np.flatnonzero(inside | blocked)
+        candidate = (inside | blocked).nonzero()[0]
         if candidate.size:
             # The intruder the own-ship is deepest inside, else the nearest blocking one.
             priority = np.where(
@@ -606,7 +606,7 @@ def _safeguards(
             | ((flags_in[:, 4] != 0) & (out.flags[:, 4] == 0))
             | ((flags_in[:, 5] != 0) & ~out.conflict)
         )
-        rows = np.flatnonzero(released[seg] & inside_dmax)
+        rows = (released[seg] & inside_dmax).nonzero()[0]
         if rows.size:
             own_vel = velocity_enu(
                 kin.own_speed_mps[rows], kin.own_course_rad[rows], kin.own_fpa_rad[rows]
@@ -627,7 +627,7 @@ def _safeguards(
     if params.path_speed_rule:
         # Rule 10: no slowdown while an intruder's path crosses the volume where the own-ship is.
         slowing = out.conflict & (out.accel < 0.0)
-        rows = np.flatnonzero(slowing[seg] & inside_dmax)
+        rows = (slowing[seg] & inside_dmax).nonzero()[0]
         if rows.size:
             crossing = enters_cylinder(
                 rel_pos(rows), intruder_vel(rows), kin.r_lat_m[rows], kin.vo_m[rows]
@@ -887,7 +887,7 @@ def _coordinate_cluster(
         e = np.concatenate(edges) if edges else np.zeros((0, 2), np.int64)
         coord = coordinate_vertical(ac.ids, conflict, fpa, edges=e, latched_sense=None)
         members = coord.cluster == coord.cluster[own_row]
-        frontier = np.flatnonzero(members & ~expanded)
+        frontier = (members & ~expanded).nonzero()[0]
     e = np.concatenate(edges)
     latched = all_flags[:, 5].copy()
     latched[own_row] = 0
