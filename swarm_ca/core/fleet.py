@@ -440,6 +440,12 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
         v = getattr(traffic, attr)
         return np.full(len(traffic), default) if v is None else np.asarray(v)
 
+    def volume(attr: str, default: float) -> FloatArray:
+        """Per pair: the intruder's volume dimension, the default where its traffic has none."""
+        if getattr(ac, attr) is None and getattr(tr, attr) is None:
+            return np.full(combined.shape[0], default)
+        return pick(vol(ac, attr, default), vol(tr, attr, default))
+
     own_speed = ac.speed_mps[row]
     own_fpa = ac.fpa_rad[row]
     speed = pick(ac.speed_mps, tr.speed_mps)
@@ -474,8 +480,8 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
         fpa_rad=fpa,
         course_rate_radps=course_rate,
         fpa_rate_radps=fpa_rate,
-        r_lat_m=pick(vol(ac, "r_lat_m", params.r_lat_m), vol(tr, "r_lat_m", params.r_lat_m)),
-        vo_m=pick(vol(ac, "vo_m", params.vo_m), vol(tr, "vo_m", params.vo_m)),
+        r_lat_m=volume("r_lat_m", params.r_lat_m),
+        vo_m=volume("vo_m", params.vo_m),
     )
     own_flags = OwnFlags(*flags[:, :5].T.copy())
     d = decide(kin, seg, n_own, own_flags, CORRECTED, _guidance(params))
