@@ -48,15 +48,20 @@ def enters_cylinder(
     """
     with np.errstate(all="ignore"):
         p, w = rel_pos_m, rel_vel_mps
-        a = w[:, 0] ** 2 + w[:, 1] ** 2
-        b = 2.0 * (p[:, 0] * w[:, 0] + p[:, 1] * w[:, 1])
+        # The quadratic in the time unit 1/s, s the larger horizontal speed component, so that
+        # |w_h|^2 cannot underflow to "at rest" (a speed of 1e-293 m/s still moves).
+        s = np.maximum(np.abs(w[:, 0]), np.abs(w[:, 1]))
+        moving = s > 0.0
+        scale = np.where(moving, s, 1.0)
+        u0, u1 = w[:, 0] / scale, w[:, 1] / scale
+        a = u0**2 + u1**2
+        b = 2.0 * (p[:, 0] * u0 + p[:, 1] * u1)
         c = p[:, 0] ** 2 + p[:, 1] ** 2 - r_lat_m**2
         disc = b * b - 4.0 * a * c
         root = np.sqrt(np.maximum(disc, 0.0))
-        moving = a > 0.0
         # Horizontal interval: between the roots while moving; always or never at rest.
-        h_lo = np.where(moving, (-b - root) / (2.0 * a), np.where(c < 0.0, -np.inf, np.inf))
-        h_hi = np.where(moving, (-b + root) / (2.0 * a), np.where(c < 0.0, np.inf, -np.inf))
+        h_lo = np.where(moving, (-b - root) / (2.0 * a) / scale, np.where(c < 0.0, -np.inf, np.inf))
+        h_hi = np.where(moving, (-b + root) / (2.0 * a) / scale, np.where(c < 0.0, np.inf, -np.inf))
         h_lo = np.where(moving & (disc <= 0.0), np.inf, h_lo)
         climbing = w[:, 2] != 0.0
         t_a = (-vo_m - p[:, 2]) / w[:, 2]

@@ -91,6 +91,8 @@ def _sampled(p: np.ndarray, w: np.ndarray, r: float, vo: float) -> tuple[bool, f
 )
 # Found by CI: a descent so slow (208 s to the band) that a fixed 200 s horizon missed it.
 @example(p=(0.0, 0.0, 36.0), w=(0.0, 0.0, -0.125))
+# Found by a random seed: |w_h|^2 underflowed to 0 and "at rest inside the circle" said True.
+@example(p=(0.0, 0.0, -41.0), w=(0.0, 1.1064968373001933e-293, 1.1064968373001933e-293))
 def test_enters_cylinder_agrees_with_sampled_trajectories(
     p: tuple[float, float, float], w: tuple[float, float, float]
 ) -> None:
