@@ -71,6 +71,7 @@ from swarm_ca.io.tracks.kinematics import (
     sigma_from_95_horizontal,
     sigma_from_95_vertical,
 )
+from swarm_ca.io.tracks.mavlink_frames import MavlinkFrames
 from swarm_ca.io.tracks.scan import (
     InputRejected,
     RejectionCounter,
@@ -356,8 +357,7 @@ class AdsbReceiver:
             max_future_ns=round(config.max_future_s * _NS_PER_S),
             rejections=self.rejections,
         )
-        self._parser = mavlink.MAVLink(None)
-        self._parser.robust_parsing = True
+        self._frames = MavlinkFrames(self.rejections)
         self.messages = 0
         self.adsb_messages = 0
 
@@ -367,19 +367,10 @@ class AdsbReceiver:
         Bytes that do not frame as MAVLink are counted ``malformed``; every ADSB_VEHICLE either
         becomes a track or is counted with its reason. Never raises for any input.
         """
-        try:
-            msgs = self._parser.parse_buffer(data) or []
-        except Exception as err:  # pymavlink raises bare exceptions on some corrupt frames
-            self.rejections.add(InputRejected(TrackReason.MALFORMED, f"MAVLink parser: {err!r}"))
-            return []
         tracks = []
-        for msg in msgs:
-            kind = msg.get_type()
-            if kind == "BAD_DATA":
-                self.rejections.add(InputRejected(TrackReason.MALFORMED, f"MAVLink: {msg.reason}"))
-                continue
+        for msg in self._frames.parse(data):
             self.messages += 1
-            if kind != "ADSB_VEHICLE":
+            if msg.get_type() != "ADSB_VEHICLE":
                 continue
             if self.system_id is not None and msg.get_srcSystem() != self.system_id:
                 continue

@@ -61,7 +61,6 @@ from types import MappingProxyType
 from typing import Any, Final
 
 import msgspec
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from swarm_ca.io.keys import MAX_ENTITY_ID
 from swarm_ca.io.messages import (
@@ -77,6 +76,7 @@ from swarm_ca.io.tracks.kinematics import (
     sigma_from_95_horizontal,
     sigma_from_95_vertical,
 )
+from swarm_ca.io.tracks.mavlink_frames import MavlinkFrames
 from swarm_ca.io.tracks.odid import (
     INV_ALT,
     INV_DIR,
@@ -579,8 +579,7 @@ class RemoteIdReceiver:
         self.rejections = RejectionCounter()
         self.tracker = RemoteIdTracker(config, rejections=self.rejections)
         self.datagrams = 0
-        self._parser = mavlink.MAVLink(None)
-        self._parser.robust_parsing = True
+        self._frames = MavlinkFrames(self.rejections)
 
     def feed(self, datagram: bytes, *, recv_ns: int) -> list[Track]:
         """Apply one datagram received at ``recv_ns``; never raises for any bytes."""
@@ -607,17 +606,9 @@ class RemoteIdReceiver:
         Other messages are ignored; bytes that do not frame as MAVLink are counted
         ``malformed``. Never raises for any input.
         """
-        try:
-            msgs = self._parser.parse_buffer(data) or []
-        except Exception as err:  # pymavlink raises bare exceptions on some corrupt frames
-            self.rejections.add(InputRejected(TrackReason.MALFORMED, f"MAVLink parser: {err!r}"))
-            return []
         tracks = []
-        for msg in msgs:
-            kind = msg.get_type()
-            if kind == "BAD_DATA":
-                self.rejections.add(InputRejected(TrackReason.MALFORMED, f"MAVLink: {msg.reason}"))
-            elif kind in _MAVLINK_KINDS:
+        for msg in self._frames.parse(data):
+            if msg.get_type() in _MAVLINK_KINDS:
                 tracks.extend(self.feed_mavlink(msg, recv_ns=recv_ns))
         return tracks
 
