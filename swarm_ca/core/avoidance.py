@@ -449,72 +449,63 @@ def _decide(
 
     # Rule 2: cones of every pair in the horizontal plane, and in the vertical plane for the
     # own-ships that may still be in conflict. Few pairs: both planes in one call (cheaper than
-    # filtering first; the result is the same).
+    # filtering first; the result is the same). Rows 0..P-1 of ``cones`` are the horizontal
+    # pairs, rows P.. the vertical plane of the pairs ``v_rows``.
     h_in = (geo.mu_rad, geo.inv_nu, geo.p, geo.mu_rate_radps, geo.nudot_over_nu_ps, geo.p_rate_ps)
-    fuse = n_pairs <= _FUSE_MAX_PAIRS or not opts.skip_clear
-    if fuse:
+    no_h = geo.inside_circle if corr.o2_cylinder_violation else np.zeros(n_pairs, np.bool_)
+    candidate = ~broken & has_pairs
+    if n_pairs <= _FUSE_MAX_PAIRS or not opts.skip_clear:
         v_rows = pair_idx
         vgeo = vertical_geometry(kin, corr, common) if known is None else known[1]
-        v_in = (
-            vgeo.mu_v_rad,
-            vgeo.inv_nu_v,
-            vgeo.p_v,
-            vgeo.mu_v_rate_radps,
-            vgeo.nudot_over_nu_ps,
-            vgeo.p_v_rate_ps,
-        )
-        both = cone_bounds(
-            *(np.concatenate((a, b)) for a, b in zip(h_in, v_in, strict=True)),
+        cones = cone_bounds(
+            *(np.concatenate((a, b)) for a, b in zip(h_in, _cone_inputs(vgeo), strict=True)),
             exact_slow_ownship=corr.k10_exact_slow_cone,
         )
-        cones_h, cones_v = _split(both, n_pairs)
+        no = np.concatenate((no_h, vgeo.inside_rectangle))
+        keep, seen_rows = _usable(cones, np.concatenate((active, active)), no, corr)
+        if opts.skip_clear:
+            headings = np.concatenate((alpha[seg], gamma[seg]))
+            los = np.concatenate((geo.th_rad, vgeo.phi_rad))
+            hit = _contains_heading(cones, keep, los, headings) | seen_rows
+            candidate &= (flags.evasion_h == 1) | _any(seg, hit[:n_pairs], n_seg)
+            candidate &= (flags.evasion_v == 1) | _any(seg, hit[n_pairs:], n_seg)
     else:
+        # Many pairs: the vertical plane only for the own-ships the horizontal one leaves.
         cones_h = cone_bounds(*h_in, exact_slow_ownship=corr.k10_exact_slow_cone)
-    no_h = geo.inside_circle if corr.o2_cylinder_violation else np.zeros(n_pairs, np.bool_)
-    seen_h = active & no_h
-    if corr.k7_full_circle_conflict:
-        seen_h |= active & ~no_h & cones_h.full_circle
-    keep_h = _width_filter(cones_h) & (active & ~no_h)[:, None]
-    candidate = ~broken & has_pairs
-    if opts.skip_clear:
-        hit = _contains_heading(cones_h, keep_h, geo.th_rad, alpha[seg])
-        candidate &= (flags.evasion_h == 1) | _any(seg, hit | seen_h, n_seg)
-    if not fuse:
+        keep_h, seen_h = _usable(cones_h, active, no_h, corr)
+        hit_h = _contains_heading(cones_h, keep_h, geo.th_rad, alpha[seg]) | seen_h
+        candidate &= (flags.evasion_h == 1) | _any(seg, hit_h, n_seg)
         v_rows = candidate[seg].nonzero()[0]
         vgeo = vertical_geometry(kin.take(v_rows), corr, common.take(v_rows))
-        cones_v = cone_bounds(
-            vgeo.mu_v_rad,
-            vgeo.inv_nu_v,
-            vgeo.p_v,
-            vgeo.mu_v_rate_radps,
-            vgeo.nudot_over_nu_ps,
-            vgeo.p_v_rate_ps,
-            exact_slow_ownship=corr.k10_exact_slow_cone,
-        )
-    no_v = vgeo.inside_rectangle
+        cones_v = cone_bounds(*_cone_inputs(vgeo), exact_slow_ownship=corr.k10_exact_slow_cone)
+        keep_v, seen_v = _usable(cones_v, active[v_rows], vgeo.inside_rectangle, corr)
+        hit_v = _contains_heading(cones_v, keep_v, vgeo.phi_rad, gamma[seg[v_rows]]) | seen_v
+        candidate &= (flags.evasion_v == 1) | _any(seg[v_rows], hit_v, n_seg)
+        cones = _stack(cones_h, cones_v)
+        keep = np.concatenate((keep_h, keep_v))
+        seen_rows = np.concatenate((seen_h, seen_v))
     v_seg = seg[v_rows]
-    seen_v = active[v_rows] & no_v
-    if corr.k7_full_circle_conflict:
-        seen_v |= active[v_rows] & ~no_v & cones_v.full_circle
-    keep_v = _width_filter(cones_v) & (active[v_rows] & ~no_v)[:, None]
+    row_seg = np.concatenate((seg, v_seg))
     if opts.skip_clear:
-        hit_v = _contains_heading(cones_v, keep_v, vgeo.phi_rad, gamma[v_seg])
-        candidate &= (flags.evasion_v == 1) | _any(v_seg, hit_v | seen_v, n_seg)
-        keep_h &= candidate[seg][:, None]
-        keep_v &= candidate[v_seg][:, None]
+        keep &= candidate[row_seg][:, None]
 
-    # Both planes in one cone list: rows 0..P-1 are the horizontal pairs and P..2P-1 the
+    # Both planes in one cone list: pairs 0..P-1 are the horizontal pairs and P..2P-1 the
     # vertical ones; the vertical plane's own-ships are numbered n_seg..2*n_seg-1.
-    seen = np.concatenate((seen_h, np.zeros(n_pairs, np.bool_)))
-    seen[n_pairs + v_rows] = seen_v
+    seen = np.zeros(2 * n_pairs, np.bool_)
+    seen[:n_pairs] = seen_rows[:n_pairs]
+    seen[n_pairs + v_rows] = seen_rows[n_pairs:]
     seg2 = np.concatenate((seg, seg + n_seg))
-    list_h, per_pair_h = _flatten(cones_h, keep_h, pair_idx, seg, geo.th_rad, geo.th_rate_radps)
-    list_v, per_v = _flatten(
-        cones_v, keep_v, n_pairs + v_rows, v_seg + n_seg, vgeo.phi_rad, vgeo.phi_rate_radps
+    cone_list, per_row = _flatten(
+        cones,
+        keep,
+        np.concatenate((pair_idx, n_pairs + v_rows)),
+        np.concatenate((seg, v_seg + n_seg)),
+        np.concatenate((geo.th_rad, vgeo.phi_rad)),
+        np.concatenate((geo.th_rate_radps, vgeo.phi_rate_radps)),
     )
+    per_pair_h = per_row[:n_pairs]
     per_pair_v = np.zeros(n_pairs, dtype=np.int64)
-    per_pair_v[v_rows] = per_v
-    cone_list = _concat(list_h, list_v)
+    per_pair_v[v_rows] = per_row[n_pairs:]
 
     # Rules 3-5 in both planes.
     plane = _plane(
@@ -549,9 +540,9 @@ def _decide(
     listed &= np.concatenate((conflict, conflict))[seg2]
 
     inside_rectangle = np.zeros(n_pairs, dtype=np.bool_)
-    inside_rectangle[v_rows] = no_v
+    inside_rectangle[v_rows] = vgeo.inside_rectangle
     defined_v = np.ones(n_pairs, dtype=np.bool_)
-    defined_v[v_rows] = cones_v.defined
+    defined_v[v_rows] = cones.defined[n_pairs:]
     horizontal = plane.cones.seg < n_seg
     return Decisions(
         course_rate_radps=np.where(conflict, rate_h, 0.0),
@@ -570,7 +561,7 @@ def _decide(
         horizontal=plane.trace(horizontal, per_pair_h, 0, 0),
         vertical=plane.trace(~horizontal, per_pair_v, n_seg, n_pairs),
         processed=processed,
-        cone_defined_h=cones_h.defined,
+        cone_defined_h=cones.defined[:n_pairs],
         cone_defined_v=defined_v,
     )
 
@@ -578,10 +569,38 @@ def _decide(
 _FUSE_MAX_PAIRS = 256
 
 
-def _split(c: Cones, n: int) -> tuple[Cones, Cones]:
-    """The first n rows and the rest of a cone computation."""
-    parts = [(getattr(c, f)[:n], getattr(c, f)[n:]) for f in Cones.__dataclass_fields__]
-    return Cones(*(p[0] for p in parts)), Cones(*(p[1] for p in parts))
+def _cone_inputs(vgeo: VerticalGeometry) -> tuple[FloatArray, ...]:
+    """The vertical plane's inputs of :func:`cone_bounds`, in its argument order."""
+    return (
+        vgeo.mu_v_rad,
+        vgeo.inv_nu_v,
+        vgeo.p_v,
+        vgeo.mu_v_rate_radps,
+        vgeo.nudot_over_nu_ps,
+        vgeo.p_v_rate_ps,
+    )
+
+
+def _stack(a: Cones, b: Cones) -> Cones:
+    """The rows of two cone computations, ``a``'s first."""
+    return Cones(*(np.concatenate((getattr(a, f), getattr(b, f))) for f in _CONES_FIELDS))
+
+
+_CONES_FIELDS = tuple(Cones.__dataclass_fields__)
+
+
+def _usable(
+    cones: Cones, active: BoolArray, no_cone: BoolArray, corr: Corrections
+) -> tuple[BoolArray, BoolArray]:
+    """Per row: the cone slots kept (rule 2's width filter) and whether the pair is seen.
+
+    A pair is seen (in conflict without a cone) where the own-ship is inside its circle or
+    rectangle, or (K7) where its cone is the full circle.
+    """
+    seen = active & no_cone
+    if corr.k7_full_circle_conflict:
+        seen |= active & ~no_cone & cones.full_circle
+    return _width_filter(cones) & (active & ~no_cone)[:, None], seen
 
 
 def _any(seg: IntArray, mask: BoolArray, n_seg: int) -> BoolArray:
