@@ -9,7 +9,7 @@ an array over own-ship/intruder pairs, computed as ``cc_pn_aa`` computes it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,12 +57,30 @@ class PairKinematics:
 
         The geometry functions expect wrapped angles, as ``cc_pn_aa`` wraps its inputs first.
         """
-        return replace(
-            self,
-            own_course_rad=wrap_mpi2pi(self.own_course_rad),
-            own_fpa_rad=wrap_mpi2pi(self.own_fpa_rad),
-            course_rad=wrap_mpi2pi(self.course_rad),
-            fpa_rad=wrap_mpi2pi(self.fpa_rad),
+        # One wrap over the four angle arrays side by side (elementwise: the same values).
+        n = self.course_rad.shape[0]
+        angles = wrap_mpi2pi(
+            np.concatenate((self.own_course_rad, self.own_fpa_rad, self.course_rad, self.fpa_rad))
+        )
+        return PairKinematics(
+            self.own_x_m,
+            self.own_y_m,
+            self.own_z_m,
+            self.own_speed_mps,
+            self.own_accel_mps2,
+            angles[:n],
+            angles[n : 2 * n],
+            self.x_m,
+            self.y_m,
+            self.z_m,
+            self.speed_mps,
+            self.accel_mps2,
+            angles[2 * n : 3 * n],
+            angles[3 * n :],
+            self.course_rate_radps,
+            self.fpa_rate_radps,
+            self.r_lat_m,
+            self.vo_m,
         )
 
 
