@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from sim.sensor import REALISTIC, Mount, SensorParams, SimulatedSensor
 from swarm_ca.core import AvoidanceParams, FleetMemory, fleet_step
@@ -104,16 +105,22 @@ def separation(rel: np.ndarray, r_lat_m: float, vo_m: float) -> tuple[float, flo
     return float(rh[k]), float(abs(closest[k, 2])), float(slant), lost
 
 
-def own_state(pos_enu_m: np.ndarray, vel_enu_mps: np.ndarray, stamp_ns: int) -> VehicleState:
-    """Own-ship 1's ``VehicleState`` at ``pos_enu_m`` (about ``ORIGIN``)."""
+def vehicle_state(
+    pos_enu_m: ArrayLike, vel_enu_mps: ArrayLike, stamp_ns: int, *, vehicle_id: int = 1
+) -> VehicleState:
+    """A vehicle's ``VehicleState`` at ``pos_enu_m`` (about ``ORIGIN``), as its agent stamps it.
+
+    ENU position and velocity (m, m/s); the message carries WGS-84/MSL and NED.
+    """
     lat, lon, alt = ORIGIN.to_geodetic(np.array([pos_enu_m], dtype=np.float64))
-    return Encoder(sender_id=1, session=1).stamp(
+    vel = np.asarray(vel_enu_mps, dtype=np.float64)
+    return Encoder(sender_id=vehicle_id, session=1).stamp(
         VehicleState(
-            vehicle_id=1,
+            vehicle_id=vehicle_id,
             lat_deg=float(lat[0]),
             lon_deg=float(lon[0]),
             alt_msl_m=float(alt[0]),
-            vel_ned_mps=(float(vel_enu_mps[1]), float(vel_enu_mps[0]), -float(vel_enu_mps[2])),
+            vel_ned_mps=(float(vel[1]), float(vel[0]), -float(vel[2])),
             accel_mps2=0.0,
             course_rate_radps=0.0,
             fpa_rate_radps=0.0,
@@ -167,7 +174,7 @@ def fly_head_on(
             assert isinstance(msg, TrackReport)
             reports[SENSOR_ID] = msg
         snap, table = build_snapshot(
-            {1: own_state(own_pos, own_vel, now)},
+            {1: vehicle_state(own_pos, own_vel, now)},
             reports,
             now_ns=now,
             origin=ORIGIN,

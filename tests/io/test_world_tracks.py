@@ -22,7 +22,6 @@ from sim.sensor import IDEAL, REALISTIC, Mount, SensorParams, SimulatedSensor
 from swarm_ca.core import AvoidanceParams, FleetMemory, Snapshot, Traffic, fleet_step
 from swarm_ca.io.messages import Encoder, Track, TrackReport, VehicleState
 from swarm_ca.io.world import (
-    Origin,
     TrackPolicy,
     TrackTable,
     aircraft_traffic,
@@ -30,7 +29,7 @@ from swarm_ca.io.world import (
     track_traffic,
 )
 
-ORIGIN = Origin(39.78, -84.08, 300.0)
+ORIGIN = closed_loop.ORIGIN  # the frame vehicle_state uses
 T0_NS = 1_700_000_000_000_000_000
 SENSOR_ID = 900
 R0_M, VO0_M = 30.0, 10.0
@@ -49,22 +48,7 @@ def ned(vel_enu_mps: Vec) -> tuple[float, float, float]:
 
 
 def state(vehicle_id: int, pos_enu_m: Vec, vel_enu_mps: Vec, stamp_ns: int) -> VehicleState:
-    lat, lon, alt = geodetic(pos_enu_m)
-    return Encoder(sender_id=vehicle_id, session=1).stamp(
-        VehicleState(
-            vehicle_id=vehicle_id,
-            lat_deg=lat,
-            lon_deg=lon,
-            alt_msl_m=alt,
-            vel_ned_mps=ned(vel_enu_mps),
-            accel_mps2=0.0,
-            course_rate_radps=0.0,
-            fpa_rate_radps=0.0,
-            mode="GUIDED",
-            in_avoidance=False,
-            stamp_ns=stamp_ns,
-        )
-    )
+    return closed_loop.vehicle_state(pos_enu_m, vel_enu_mps, stamp_ns, vehicle_id=vehicle_id)
 
 
 def track(
