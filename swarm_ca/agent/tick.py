@@ -36,7 +36,7 @@ Rules of a tick:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 
 import msgspec
@@ -52,7 +52,7 @@ from swarm_ca.core import (
 )
 from swarm_ca.io.capture import Outgoing, Sample
 from swarm_ca.io.encounter import Encounter, hold_step, partner_keys
-from swarm_ca.io.inbox import Inbox
+from swarm_ca.io.inbox import Inbox, Received
 from swarm_ca.io.inbox import Snapshot as BusSnapshot
 from swarm_ca.io.keys import Category
 from swarm_ca.io.messages import Command, Encoder, Intent, TimeLimits, VehicleState
@@ -275,18 +275,7 @@ class AgentCore:
                 policy=cfg.tracks,
             )
             snapshot = Snapshot(aircraft, tracks)
-        neighbours: dict[int, AvoidanceFlags | None] = {
-            vid: AvoidanceFlags(
-                r.message.violation,
-                r.message.evasion_h,
-                r.message.evasion_v,
-                r.message.bound_h,
-                r.message.bound_v,
-                r.message.sense,
-            )
-            for vid, r in bus.intents.items()
-            if vid != cfg.vehicle_id
-        }
+        neighbours = IntentFlags(bus.intents, own_id=cfg.vehicle_id)
         received_cmd = bus.commands.get(cfg.vehicle_id)
         command = None if received_cmd is None else received_cmd.message
         if command is not None and command.valid_until_ns < now:
@@ -457,6 +446,30 @@ class AgentCore:
             )
         )
         return Outgoing("intent", self.config.vehicle_id, msgspec.msgpack.encode(intent))
+
+
+class IntentFlags(Mapping[int, AvoidanceFlags]):
+    """The other aircraft's published flags, by vehicle id, built from their ``Intent`` on access.
+
+    The core reads them only to coordinate a cluster whose senses it must recompute (most ticks
+    never do), so a tick does not convert every intent of the fleet.
+    """
+
+    def __init__(self, intents: Mapping[int, Received[Intent]], *, own_id: int) -> None:
+        self._intents = intents
+        self._own_id = own_id
+
+    def __getitem__(self, vehicle_id: int) -> AvoidanceFlags:
+        if vehicle_id == self._own_id:
+            raise KeyError(vehicle_id)
+        m = self._intents[vehicle_id].message
+        return AvoidanceFlags(m.violation, m.evasion_h, m.evasion_v, m.bound_h, m.bound_v, m.sense)
+
+    def __iter__(self) -> Iterator[int]:
+        return (vid for vid in self._intents if vid != self._own_id)
+
+    def __len__(self) -> int:
+        return len(self._intents) - (self._own_id in self._intents)
 
 
 def _same_manoeuvre(own: Decision, command: Command) -> bool:

@@ -222,6 +222,17 @@ class AvoidanceFlags:
     sense: int = 0
     """Latched vertical sense: +1 climb, -1 descend, 0 none."""
 
+    def as_tuple(self) -> tuple[int, int, int, int, int, int]:
+        """The fields in order (a memory row)."""
+        return (
+            self.violation,
+            self.evasion_h,
+            self.evasion_v,
+            self.bound_h,
+            self.bound_v,
+            self.sense,
+        )
+
 
 @dataclass(frozen=True, slots=True)
 class AircraftMemory:
@@ -283,9 +294,7 @@ def _memory_from_rows(flags: IntArray, kestrel: FloatArray) -> AircraftMemory:
 
 def flag_row(f: AvoidanceFlags) -> IntArray:
     """The memory row of published flags (violation, evasions, bounds, sense)."""
-    return np.array(
-        [f.violation, f.evasion_h, f.evasion_v, f.bound_h, f.bound_v, f.sense], dtype=np.int64
-    )
+    return np.array(f.as_tuple(), dtype=np.int64)
 
 
 @dataclass(frozen=True, slots=True)
@@ -784,17 +793,8 @@ def decide_own(
     """
     ac = snapshot.aircraft
     own_row = ac.index_of(own_id)
-    n = len(ac)
-    all_flags = np.zeros((n, 6), dtype=np.int64)
-    for vid, f in neighbours.items():
-        if f is None or vid == own_id:
-            continue
-        k = int(np.searchsorted(ac.ids, vid))
-        if k < n and int(ac.ids[k]) == vid:
-            all_flags[k] = flag_row(f)
-    all_flags[own_row] = flag_row(memory.flags)
     own = np.array([own_row], dtype=np.int64)
-    ev = evaluate(snapshot, own, all_flags[own], params)
+    ev = evaluate(snapshot, own, flag_row(memory.flags)[None, :], params)
 
     rows = own
     conflict, fpa_rate, course_rate, accel = ev.conflict, ev.fpa_rate, ev.course_rate, ev.accel
@@ -810,6 +810,7 @@ def decide_own(
             )
             fpa_rate, sense = coord.fpa_rate_radps, coord.sense
         else:
+            all_flags = _known_flags(snapshot, own_row, memory.flags, neighbours)
             fpa_rate, sense = _coordinate_cluster(snapshot, own_row, ev, all_flags, params)
     if ev.hold[0] and not ev.conflict[0]:
         sense = np.array([memory.flags.sense], dtype=np.int64)
@@ -853,6 +854,31 @@ def decide_own(
         flags, float(kestrel[0, 0]), float(kestrel[0, 1]), float(kestrel[0, 2])
     )
     return new_memory, decision
+
+
+def _known_flags(
+    snap: Snapshot,
+    own_row: int,
+    own_flags: AvoidanceFlags,
+    neighbours: Mapping[int, AvoidanceFlags | None],
+) -> IntArray:
+    """Flags of every aircraft row of ``snap``: the own-ship's, the neighbours' as known, else 0.
+
+    Only the cluster coordination needs them (read from ``neighbours`` only then: an agent's
+    mapping may build them on access).
+    """
+    ids = snap.aircraft.ids
+    n = ids.shape[0]
+    all_flags = np.zeros((n, 6), dtype=np.int64)
+    known = [(vid, f) for vid, f in neighbours.items() if f is not None and vid != ids[own_row]]
+    if known:
+        vids = np.array([vid for vid, _ in known], dtype=np.int64)
+        rows = np.array([f.as_tuple() for _, f in known], dtype=np.int64)
+        k = np.minimum(np.searchsorted(ids, vids), n - 1)
+        present = ids[k] == vids
+        all_flags[k[present]] = rows[present]
+    all_flags[own_row] = flag_row(own_flags)
+    return all_flags
 
 
 def _coordinate_cluster(

@@ -17,8 +17,10 @@ from agent_helpers import (
     tick_input,
 )
 
-from swarm_ca.agent.tick import AgentCore, TickDecision
+from swarm_ca.agent.tick import AgentCore, IntentFlags, TickDecision
+from swarm_ca.core import AvoidanceFlags
 from swarm_ca.io.capture import Sample
+from swarm_ca.io.inbox import Received
 from swarm_ca.io.keys import Category
 from swarm_ca.io.messages import (
     SCHEMA_VERSION,
@@ -310,3 +312,32 @@ def test_ground_station_is_not_taken_back_mid_encounter_if_it_would_reverse() ->
         samples = [state_sample(b, enc, t), _command(t, turn=+0.05, sense=1, in_conflict=True)]
         sources.append(core.tick(tick_input(t, a, samples, gcs_alive=True)).decision.source)
     assert set(sources) == {"own"}
+
+
+def test_intent_flags_are_the_others_published_flags_built_on_access() -> None:
+    def intent(vid: int, sense: int, bound_h: int) -> Received[Intent]:
+        msg = Intent(
+            stamp_ns=T0_NS,
+            vehicle_id=vid,
+            in_conflict=True,
+            conflict_vehicle_ids=(),
+            conflict_track_ids=(),
+            sense=sense,
+            bound_h=bound_h,
+            bound_v=2,
+            violation=0,
+            evasion_h=1,
+            evasion_v=1,
+        )
+        return Received(key=f"k/{vid}", message=msg, recv_ns=T0_NS)
+
+    intents = {3: intent(3, 1, 1), 5: intent(5, -1, 2), 9: intent(9, 0, 0)}
+    flags = IntentFlags(intents, own_id=5)
+    assert sorted(flags) == [3, 9]
+    assert len(flags) == 2
+    assert flags[3] == AvoidanceFlags(0, 1, 1, 1, 2, 1)
+    assert dict(flags) == {3: AvoidanceFlags(0, 1, 1, 1, 2, 1), 9: AvoidanceFlags(0, 1, 1, 0, 2, 0)}
+    with pytest.raises(KeyError):
+        flags[5]  # the own-ship's memory is its own, never its echoed intent
+    assert flags.get(4) is None
+    assert len(IntentFlags(intents, own_id=1)) == 3

@@ -163,6 +163,11 @@ def check_agreement(
         neighbours: dict[int, AvoidanceFlags | None] = (
             {j: memory.get(j).flags for j in ids if j != vid} if give_neighbours else {}
         )
+        if give_neighbours:
+            # An aircraft not in the snapshot, and the own-ship itself (whose memory is what
+            # counts), are ignored.
+            neighbours[max(ids) + 7] = AvoidanceFlags(1, 1, 1, 2, 2, -1)
+            neighbours[vid] = AvoidanceFlags(1, 1, 1, 2, 2, -1)
         mem_i, own = decide_own(memory.get(vid), snap, vid, neighbours=neighbours, params=params)
         assert_same_decision(own, fd.for_vehicle(vid))
         assert mem_i == new_memory.get(vid)
