@@ -27,6 +27,7 @@ Rules of the decision (per own-ship, in this order; they restate the listing):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, fields
 from typing import TypeVar
 
@@ -341,10 +342,12 @@ _D = TypeVar("_D")
 _EMPTY_ARRAY = {"FloatArray": np.float64, "IntArray": np.int64, "BoolArray": np.bool_}
 
 
+@functools.cache
 def _empty(cls: type[_D]) -> _D:
     """An instance of a result dataclass of this module for no own-ship and no pair.
 
-    Every array field empty with the dtype its annotation names; nested results likewise.
+    Every array field empty with the dtype its annotation names; nested results likewise. One
+    instance per class, shared: its arrays have no element to change.
     """
     nested = {"HorizontalGeometry": HorizontalGeometry, "PlaneTrace": PlaneTrace}
     nested["ConeList"] = ConeList

@@ -138,7 +138,7 @@ class Traffic:
         if n and (id_arr.min() < 1 or id_arr.max() > MAX_VEHICLE_ID):
             raise ValueError("ids must be in 1..2**32-1 (uint32, 0 is reserved)")
         order = np.argsort(id_arr, kind="stable")
-        if n > 1 and not np.all(np.diff(id_arr[order]) > 0):
+        if n > 1 and not (np.diff(id_arr[order]) > 0).all():
             raise ValueError("ids must be unique")
         pos = np.asarray(pos_enu_m, dtype=np.float64)
         if pos.shape != (n, 3):
@@ -150,19 +150,19 @@ class Traffic:
                 a = np.full(n, float(a))
             if a.shape != (n,):
                 raise ValueError(f"{name} must have shape ({n},), got {a.shape}")
-            if not np.all(np.isfinite(a)):
+            if not np.isfinite(a).all():
                 raise ValueError(f"{name} must be finite")
             return a
 
-        if not np.all(np.isfinite(pos)):
+        if not np.isfinite(pos).all():
             raise ValueError("pos_enu_m must be finite")
         speed = col("speed_mps", speed_mps)
-        if np.any(speed < 0.0):
+        if (speed < 0.0).any():
             raise ValueError("speed_mps must be >= 0")
         r_lat = None if r_lat_m is None else col("r_lat_m", r_lat_m)
         vo = None if vo_m is None else col("vo_m", vo_m)
         for name, arr in (("r_lat_m", r_lat), ("vo_m", vo)):
-            if arr is not None and np.any(arr <= 0.0):
+            if arr is not None and (arr <= 0.0).any():
                 raise ValueError(f"{name} must be > 0")
         return Traffic(
             ids=id_arr[order],
