@@ -257,7 +257,9 @@ def _decide_screened(
         # a plane needs its cone to contain the heading or the own-ship inside its circle
         # (rectangle). A latched evasion alone lists nobody, so it does not make a candidate.
         rows_h = hit.nonzero()[0]
-        if n_pairs <= _FUSE_MAX_PAIRS or 2 * rows_h.shape[0] >= n_pairs:
+        if not rows_h.shape[0]:
+            candidate = np.zeros(n_seg, dtype=np.bool_)  # nothing to list in either plane
+        elif n_pairs <= _FUSE_MAX_PAIRS or 2 * rows_h.shape[0] >= n_pairs:
             # Few pairs, or most pass: the vertical test on all of them (the same values per
             # pair), with geometry that _decide reuses if every own-ship is a candidate.
             common = common_terms(kin)
