@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, fields
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -400,17 +400,27 @@ def replace_geometry(
     inside_circle: BoolArray,
 ) -> HorizontalGeometry:
     """Horizontal geometry of every pair: the sub-problem's rows, ranges elsewhere."""
-    fields = {}
-    for name in HorizontalGeometry.__dataclass_fields__:
+    given = {
+        "range_m": range_m,
+        "range_h_m": range_h_m,
+        "violation": violation,
+        "inside_circle": inside_circle,
+    }
+
+    def spread(name: str) -> FloatArray | BoolArray:
         part = getattr(sub, name)
         full = np.full(n_pairs, np.nan) if part.dtype != np.bool_ else np.zeros(n_pairs, bool)
-        full[rows] = part
-        fields[name] = full
-    fields["range_m"] = range_m
-    fields["range_h_m"] = range_h_m
-    fields["violation"] = violation
-    fields["inside_circle"] = inside_circle
-    return HorizontalGeometry(**fields)
+        if rows.shape[0]:
+            full[rows] = part
+        return full
+
+    values: dict[str, Any] = {
+        name: given[name] if name in given else spread(name) for name in _GEOMETRY_FIELDS
+    }
+    return HorizontalGeometry(**values)
+
+
+_GEOMETRY_FIELDS = tuple(HorizontalGeometry.__dataclass_fields__)
 
 
 def _decide(
