@@ -558,7 +558,8 @@ def _decide(
     inside_rectangle[v_rows] = vgeo.inside_rectangle
     defined_v = np.ones(n_pairs, dtype=np.bool_)
     defined_v[v_rows] = cones.defined[n_pairs:]
-    horizontal = plane.cones.seg < n_seg
+    # The cone list is grouped by own-ship: the horizontal plane's cones come first.
+    n_h = int(np.searchsorted(plane.cones.seg, n_seg))
     return Decisions(
         course_rate_radps=np.where(conflict, rate_h, 0.0),
         fpa_rate_radps=np.where(conflict, fpa_rate, 0.0),
@@ -573,8 +574,8 @@ def _decide(
         listed_v=listed[n_pairs:],
         geometry=geo,
         inside_rectangle=inside_rectangle,
-        horizontal=plane.trace(horizontal, per_pair_h, 0, 0),
-        vertical=plane.trace(~horizontal, per_pair_v, n_seg, n_pairs),
+        horizontal=plane.trace(slice(0, n_h), per_pair_h, 0, 0),
+        vertical=plane.trace(slice(n_h, None), per_pair_v, n_seg, n_pairs),
         processed=processed,
         cone_defined_h=cones.defined[:n_pairs],
         cone_defined_v=defined_v,
@@ -700,18 +701,22 @@ class _PlaneResult:
     nonzero_any: BoolArray
     bound: IntArray
 
-    def trace(self, mask: BoolArray, per_pair: IntArray, seg0: int, pair0: int) -> PlaneTrace:
-        """One plane's part, renumbered to own-ships 0..S-1 and pairs 0..P-1."""
-        c = self.cones.take(mask.nonzero()[0])
-        c = ConeList(
-            c.seg - seg0, c.pair - pair0, c.up_rad, c.dn_rad, c.up_rate_radps, c.dn_rate_radps
-        )
+    def trace(self, rows: slice, per_pair: IntArray, seg0: int, pair0: int) -> PlaneTrace:
+        """One plane's part (``rows`` of the cone list), renumbered to own-ships and pairs 0..."""
+        c = self.cones
         n = per_pair.shape[0]
         return PlaneTrace(
-            c,
-            self.rate_radps[mask],
-            self.accel_mps2[mask],
-            self.own_cone_has_heading[mask],
+            ConeList(
+                c.seg[rows] - seg0,
+                c.pair[rows] - pair0,
+                c.up_rad[rows],
+                c.dn_rad[rows],
+                c.up_rate_radps[rows],
+                c.dn_rate_radps[rows],
+            ),
+            self.rate_radps[rows],
+            self.accel_mps2[rows],
+            self.own_cone_has_heading[rows],
             per_pair,
             self.seen[pair0 : pair0 + n],
         )
