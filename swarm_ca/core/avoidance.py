@@ -27,7 +27,6 @@ Rules of the decision (per own-ship, in this order; they restate the listing):
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, fields
 from typing import Any, TypeVar
 
@@ -300,7 +299,7 @@ def _decide_screened(
             opts,
         )
     else:  # every own-ship clear: what _decide returns for no own-ship, without running it
-        sub = _empty(Decisions)
+        sub = _NO_DECISIONS
 
     def per_seg(values: _A, fill: float) -> _A:
         out = np.full(n_seg, fill, dtype=values.dtype)
@@ -344,12 +343,10 @@ _D = TypeVar("_D")
 _EMPTY_ARRAY = {"FloatArray": np.float64, "IntArray": np.int64, "BoolArray": np.bool_}
 
 
-@functools.cache
 def _empty(cls: type[_D]) -> _D:
     """An instance of a result dataclass of this module for no own-ship and no pair.
 
-    Every array field empty with the dtype its annotation names; nested results likewise. One
-    instance per class, shared: its arrays have no element to change.
+    Every array field empty with the dtype its annotation names; nested results likewise.
     """
     nested = {"HorizontalGeometry": HorizontalGeometry, "PlaneTrace": PlaneTrace}
     nested["ConeList"] = ConeList
@@ -358,6 +355,10 @@ def _empty(cls: type[_D]) -> _D:
         name = str(f.type)
         kw[f.name] = _empty(nested[name]) if name in nested else np.zeros(0, _EMPTY_ARRAY[name])
     return cls(**kw)
+
+
+_NO_DECISIONS = _empty(Decisions)
+"""The decisions of no own-ship: a constant (its arrays have no element to change)."""
 
 
 def _vertical_hit(vgeo: VerticalGeometry, fpa_rad: FloatArray) -> BoolArray:

@@ -179,8 +179,8 @@ class Traffic:
 
     @staticmethod
     def empty() -> Traffic:
-        """No vehicles."""
-        return Traffic.create(np.zeros(0, dtype=np.int64), np.zeros((0, 3)), [], [])
+        """No vehicles (one constant: its arrays have no element to change)."""
+        return _NO_TRAFFIC
 
     def __len__(self) -> int:
         return int(self.ids.shape[0])
@@ -191,6 +191,9 @@ class Traffic:
         if k >= len(self) or int(self.ids[k]) != vehicle_id:
             raise ValueError(f"vehicle {vehicle_id} is not in the traffic")
         return k
+
+
+_NO_TRAFFIC = Traffic.create(np.zeros(0, dtype=np.int64), np.zeros((0, 3)), [], [])
 
 
 @dataclass(frozen=True, slots=True)

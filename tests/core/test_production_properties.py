@@ -198,11 +198,29 @@ def _margins_ok(snap: Snapshot, memory: FleetMemory, params: AvoidanceParams) ->
 
     Own heading (flight-path angle) at least 1e-6 rad from every aggregated cone bound, |A/nu|
     and |A~/nu| at least 1e-6 from 1, horizontal range at least 1e-3 R from R, horizontal and
-    vertical offsets at least 1e-4 m from the escape's coincidence radius.
+    vertical offsets at least 1e-4 m from the escape's coincidence radius, and no intruder
+    abeam outside the protected volume: the vertical plane's projected rectangle lies on the
+    side of ``sign(along-track offset)`` (thesis construction), which jumps there (an intruder
+    1e-9 m ahead or behind changes the along-track command by 1.3 m/s^2 in a scene hypothesis
+    found), so a rotation's rounding of an exactly-abeam offset decides it.
     """
     ac = snap.aircraft
     flags, _ = memory.aligned(ac.ids)
-    d = evaluate(snap, np.arange(len(ac)), flags, params).decisions
+    ev = evaluate(snap, np.arange(len(ac)), flags, params)
+    d = ev.decisions
+    own = ev.own[ev.pair_seg]
+    target_pos = np.where(
+        (ev.pair_kind == 0)[:, None],
+        ac.pos_enu_m[np.where(ev.pair_kind == 0, ev.pair_target, 0)],
+        snap.tracks.pos_enu_m[np.where(ev.pair_kind == 1, ev.pair_target, 0)]
+        if len(snap.tracks)
+        else 0.0,
+    )
+    rel = target_pos - ac.pos_enu_m[own]
+    along = np.cos(ac.course_rad[own]) * rel[:, 0] + np.sin(ac.course_rad[own]) * rel[:, 1]
+    rh = np.hypot(rel[:, 0], rel[:, 1])
+    if np.any((np.abs(along) < 1e-6 * (1.0 + rh)) & ~d.geometry.violation):
+        return False
     for trace, angle in (
         (d.horizontal, ac.course_rad),
         (d.vertical, np.clip(ac.fpa_rad, -params.max_abs_fpa_rad, params.max_abs_fpa_rad)),
@@ -333,6 +351,31 @@ def test_rotating_and_translating_the_scene_changes_nothing(
     _, b = fleet_step(memory, moved, DEFAULT)
     assert _discrete(a) == _discrete(b)
     assert _same_commands(a, b, theta)
+
+
+def test_an_exactly_abeam_intruder_is_a_branch_boundary() -> None:
+    # Why the property leaves abeam intruders out (a scene hypothesis found): aircraft 3 flies
+    # west at 2 m/s, 12 m above a track 2 m to its north; 1e-9 m ahead of or behind abeam, its
+    # command differs by far more than rounding (the vertical plane's rectangle changes side),
+    # and both are finite.
+    def accel(track_x_m: float) -> float:
+        pos = [[31.0, 0.0, 0.0], [0.0, 0.0, 4.0]] + [[0.0, 31.0, 0.0]] * 5
+        course = [math.pi, math.pi] + [-1.60304321] * 5
+        ac = Traffic.create([1, 3, 2, 4, 5, 6, 7], pos, [0.0, 2.0] + [0.0] * 5, course)
+        tr = Traffic.create(
+            [1, 2], [[track_x_m, 2.0, -8.0], [-31.0, 0.0, 0.0]], [3.0, 0.0], [-2.03444394, 0.0]
+        )
+        kestrel = np.zeros((7, 3))
+        kestrel[2:6] = np.nan
+        memory = FleetMemory(np.arange(1, 8), np.zeros((7, 6), np.int64), kestrel)
+        _, fd = fleet_step(memory, Snapshot(ac, tr), DEFAULT)
+        _commands_finite(fd)
+        return float(fd.accel_mps2[2])
+
+    ahead, behind = accel(-1e-9), accel(1e-9)
+    assert abs(ahead - behind) > 0.5
+    assert accel(-1e-3) == pytest.approx(ahead, abs=1e-3)
+    assert accel(1e-3) == pytest.approx(behind, abs=1e-3)
 
 
 def test_invariance_property_sees_conflicts() -> None:
