@@ -703,7 +703,7 @@ class _PlaneResult:
     bound: IntArray
 
     def trace(self, rows: slice, per_pair: IntArray, seg0: int, pair0: int) -> PlaneTrace:
-        """One plane's part (``rows`` of the cone list), renumbered to own-ships and pairs 0..."""
+        """One plane's part: the cones at ``rows`` of the list, numbered from own-ship 0, pair 0."""
         c = self.cones
         n = per_pair.shape[0]
         return PlaneTrace(
