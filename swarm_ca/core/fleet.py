@@ -788,6 +788,8 @@ def decide_own(
     neighbours : mapping of vehicle id to AvoidanceFlags or None
         What the own-ship knows of the other aircraft's flags, latched senses included (from
         their ``Intent`` messages); missing or None entries are evaluated from fresh memory.
+        Read only when the own-ship's cluster must be coordinated anew (in conflict without a
+        latched sense), so it may build its entries on access.
     params : AvoidanceParams
 
     Returns
