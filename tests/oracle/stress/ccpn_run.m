@@ -8,6 +8,15 @@ contn = {'x_O','y_O','z_O','V_O','vdot','psi0','gamma0','x_F','y_F','z_F','V_F',
 disc = [4 5 6 7 8 10 11 12];
 fid = fopen(getenv('STRESS_OUTPUT'), 'w');
 randn('seed', 7);
+
+function o = ccpn_once(a, rep, contn)
+  % One cc_pn_aa call on case A, its inputs CONTN perturbed when REP > 1.
+  b = a;
+  if rep > 1, b = stress_perturb(b, contn); end
+  o = cell(1, 12);
+  [o{:}] = cc_pn_aa(b.x_O,b.y_O,b.z_O,b.V_O,b.vdot,b.psi0,b.gamma0,b.x_F(:),b.y_F(:),b.z_F(:),b.V_F(:),b.vfdot(:),b.psiF(:),b.gammaF(:),b.psidF(:),b.gammadF(:),b.Rl,b.VO,b.Fv,b.Fe,b.Fev,b.Ff,b.Ffv,b.Fsv(:));
+end
+
 for c = 1:numel(cases)
   if iscell(cases), a = cases{c}; else, a = cases(c); end
   rec = struct();
@@ -15,28 +24,11 @@ for c = 1:numel(cases)
   modes = {'none', 'all'};
   for m = 1:2
     ccaa_fixes(modes{m});
-    res = cell(5, 12); good = true;
-    for rep = 1:5
-      b = a;
-      if rep > 1, b = stress_perturb(b, contn); end
-      try
-        o = cell(1, 12);
-        [o{:}] = cc_pn_aa(b.x_O,b.y_O,b.z_O,b.V_O,b.vdot,b.psi0,b.gamma0,b.x_F(:),b.y_F(:),b.z_F(:),b.V_F(:),b.vfdot(:),b.psiF(:),b.gammaF(:),b.psidF(:),b.gammadF(:),b.Rl,b.VO,b.Fv,b.Fe,b.Fev,b.Ff,b.Ffv,b.Fsv(:));
-        for q = 1:12, if ~isreal(o{q}) || any(~isfinite(o{q}(:))), good = false; end, end
-        res(rep, :) = o;
-      catch err
-        good = false;
-      end
-      if ~good, break; end
-    end
+    [out, frag, good] = stress_reruns(@(rep) ccpn_once(a, rep, contn), names, disc, []);
     if ~good
       rec.(['err_' modes{m}]) = 1;
       continue;
     end
-    frag = false;
-    for rep = 2:5, frag = frag || stress_moved(res(1, :), res(rep, :), disc, []); end
-    out = struct();
-    for q = 1:12, out.(names{q}) = res{1, q}; end
     rec.(['out_' modes{m}]) = out;
     rec.(['frag_' modes{m}]) = frag;
   end

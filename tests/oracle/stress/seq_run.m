@@ -6,8 +6,6 @@ scen = jsondecode(fileread(getenv('STRESS_INPUTS')));
 fid = fopen(getenv('STRESS_OUTPUT'), 'w');
 randn('seed', 17);
 onames = {'alphadotc','gammadotc','vdotc','pdcKOUT','tcKOUT','vcKOUT','r','rh','rv','rdot','conflict','cflct_array','cflct_arrayv'};
-cont = {'V_ALL','x_ALL','y_ALL','z_ALL','alpha_ALL','gamma_ALL','vdot_ALL','alphadot_ALL','gammadot_ALL'};
-ncn = {'V','x','y','z','beta','chi','vdot','betadot','chidot'};
 for s = 1:numel(scen)
   if iscell(scen), a = scen{s}; else, a = scen(s); end
   ccaa_fixes('none');
@@ -29,13 +27,7 @@ for s = 1:numel(scen)
     for rep = 0:3
       clear mult_uas_aa
       for k = 1:K
-        in = steps{k}.inputs;
-        if rep > 0
-          in = stress_perturb(in, cont);
-          if isfield(in, 'noncoop'), in.noncoop = stress_perturb(in.noncoop, ncn); end
-        end
-        args = {in.Rl,in.VO,in.DMAX,in.dt,in.V_ALL,in.x_ALL,in.y_ALL,in.z_ALL,in.alpha_ALL,in.gamma_ALL,in.vdot_ALL,in.alphadot_ALL,in.gammadot_ALL};
-        if isfield(in, 'noncoop'), for q = 1:numel(ncn), args{end+1} = in.noncoop.(ncn{q}); end, end
+        args = stress_mult_args(steps{k}.inputs, rep > 0);
         o = cell(1, 14);
         try
           [o{:}] = mult_uas_aa(args{:});
