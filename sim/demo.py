@@ -52,7 +52,7 @@ import numpy as np
 from sim.sensor import Mount, SimulatedSensor
 from sim.sensor import preset as sensor_preset
 from sim.vehicle.spawn import free_port
-from swarm_ca.io.bus import ZenohBus
+from swarm_ca.io.bus import BusOpenError, ZenohBus
 from swarm_ca.io.bus_config import BusConfig
 from swarm_ca.io.capture import Capture, Sample
 from swarm_ca.io.keys import Category, parse_key
@@ -155,6 +155,14 @@ class Proc:
     name: str
     popen: subprocess.Popen[bytes]
     log_path: Path
+    log_start: int = 0
+    """Where this process's output begins in ``log_path`` (a restart appends to its log)."""
+
+    def output(self) -> str:
+        """What this process has written to its log so far."""
+        with self.log_path.open("rb") as fh:
+            fh.seek(self.log_start)
+            return fh.read().decode(errors="replace")
 
 
 @dataclass(slots=True)
@@ -250,25 +258,31 @@ class Demo:
         return [leg for leg in self.legs if leg.role == "bridged"]
 
     # ------------------------------------------------------------------------------ processes
-    def _spawn(self, name: str, args: Sequence[str]) -> Proc:
+    def spawn(self, name: str, args: Sequence[str]) -> Proc:
+        """Start a child process whose output goes to ``logs/<name>.log``; :meth:`stop` ends it."""
         log_path = self.out / "logs" / f"{name}.log"
         log_path.parent.mkdir(parents=True, exist_ok=True)
-        fh = log_path.open("ab")
+        # A trial's logs are its own (an earlier trial's lines in the same folder would pass for
+        # this one's start-up lines); a process restarted within the trial appends to its log.
+        restart = any(p.name == name for p in self.procs)
+        fh = log_path.open("ab" if restart else "wb")
+        start = fh.tell()
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         popen = subprocess.Popen(list(args), stdout=fh, stderr=subprocess.STDOUT, env=env)
         fh.close()
-        proc = Proc(name, popen, log_path)
+        proc = Proc(name, popen, log_path, start)
         self.procs.append(proc)
         return proc
 
-    def _wait_for_line(self, proc: Proc, text: str, timeout_s: float) -> None:
+    def wait_for_line(self, proc: Proc, text: str, timeout_s: float) -> None:
+        """Wait until ``proc`` itself writes ``text``; RuntimeError if it exits or times out."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if proc.popen.poll() is not None:
                 raise RuntimeError(
                     f"{proc.name} exited ({proc.popen.returncode}); see {proc.log_path}"
                 )
-            if text in proc.log_path.read_text(errors="replace"):
+            if text in proc.output():
                 return
             time.sleep(0.05)
         raise RuntimeError(
@@ -349,15 +363,15 @@ class Demo:
             args += ["--save-view", str(self.view_save)]
         if self.view_port is not None:
             args += ["--view-port", str(self.view_port)]
-        proc = self._spawn("gcs", args)
-        self._wait_for_line(proc, "ground station", 20.0)
+        proc = self.spawn("gcs", args)
+        self.wait_for_line(proc, "ground station", 20.0)
         return proc
 
     def start(self) -> None:
         """Router, ground station, vehicles, agents (in that order)."""
         exe = sys.executable
-        router = self._spawn("router", [exe, "-m", "swarm_ca", "router", "--listen", self.endpoint])
-        self._wait_for_line(router, "listening", 20.0)
+        router = self.spawn("router", [exe, "-m", "swarm_ca", "router", "--listen", self.endpoint])
+        self.wait_for_line(router, "listening", 20.0)
         if self.has_gcs:
             self.start_gcs()
         ports = {}
@@ -370,15 +384,15 @@ class Demo:
                 ports[leg.vehicle_id] = port = self.vehicle_ports[leg.vehicle_id]
                 mavlink = f"udpin:127.0.0.1:{port}"
             vehicles.append(
-                self._spawn(f"vehicle-{leg.vehicle_id}", self._vehicle_args(leg, mavlink))
+                self.spawn(f"vehicle-{leg.vehicle_id}", self._vehicle_args(leg, mavlink))
             )
         for proc in vehicles:
-            self._wait_for_line(proc, "sim.vehicle:", 20.0)
+            self.wait_for_line(proc, "sim.vehicle:", 20.0)
         for leg in self.legs:
             if leg.role == "bridged":
                 continue
             extra = ["--no-follow-gcs"] if self.has_gcs and leg.role == "agent" else []
-            self._spawn(
+            self.spawn(
                 f"agent-{leg.vehicle_id}",
                 [
                     exe,
@@ -985,7 +999,7 @@ def main(argv: Sequence[str]) -> int:
     except KeyboardInterrupt:
         print("interrupted: stopping every process", file=sys.stderr)
         return 130
-    except RuntimeError as exc:
+    except (RuntimeError, BusOpenError) as exc:
         print(f"swarm-ca demo: {exc}", file=sys.stderr)
         return 1
     finally:
