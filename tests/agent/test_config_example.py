@@ -16,6 +16,7 @@ from swarm_ca.io.world import Origin, TrackPolicy
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "deploy" / "agent.example.toml"
 ZENOH_FILE_LINE = '# config = "deploy/zenoh/client.json5"'
+DT_LINE = "# dt_s = 0.1 "
 
 
 def test_the_example_loads_with_the_demo_values() -> None:
@@ -59,7 +60,9 @@ def test_the_example_names_every_field() -> None:
     top = {in_tables.get(f.name, f.name) for f in fields(AgentConfig)}
     assert set(data) == top
     assert set(data["gcs"]) == {"follow", "takeover_hysteresis_s"}
-    assert set(data["avoidance"]) == {f.name for f in fields(AvoidanceParams)}
+    # dt_s is shown commented out: it follows rate_hz unless given, and given it must equal it.
+    assert set(data["avoidance"]) == {f.name for f in fields(AvoidanceParams)} - {"dt_s"}
+    assert DT_LINE in EXAMPLE.read_text(encoding="utf-8")
     assert set(data["avoidance"]["limits"]) == {f.name for f in fields(CommandLimits)}
     assert set(data["tracks"]) == {f.name for f in fields(TrackPolicy)}
     # The Zenoh file (config_file, spelt `config`) is shown commented out: it changes what the
