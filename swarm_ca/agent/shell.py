@@ -29,7 +29,7 @@ from swarm_ca.io.autopilot import AutopilotLink, Telemetry, open_link
 from swarm_ca.io.autopilot.commander import LinkCommander
 from swarm_ca.io.bus import Bus, ZenohBus
 from swarm_ca.io.capture import Capture, Outgoing
-from swarm_ca.io.inbox import RejectionReporter
+from swarm_ca.io.inbox import CountsReporter, RejectionReporter
 from swarm_ca.io.keys import Category
 from swarm_ca.io.messages import new_session_nonce
 from swarm_ca.io.pacing import run_paced, stop_on_signals
@@ -97,11 +97,16 @@ class AgentShell:
     last_decision: TickDecision | None = None
     commander: LinkCommander = field(init=False)
     reporter: RejectionReporter = field(init=False)
+    input_reporter: CountsReporter = field(init=False)
+    """The autopilot's bad messages and the own reports not used (DESIGN.md §6)."""
 
     def __post_init__(self) -> None:
         self.core = AgentCore(self.config, session=new_session_nonce())
         self.commander = LinkCommander(self.link, self.config.vehicle_id)
         self.reporter = RejectionReporter(logger=_LOG)
+        self.input_reporter = CountsReporter(
+            f"vehicle {self.config.vehicle_id}: autopilot inputs", logger=_LOG
+        )
         for category in (Category.STATE, Category.TRACK, Category.INTENT):
             self.bus.subscribe(self.capture, category=category)
         self.bus.subscribe(self.capture, category=Category.CMD, entity_id=self.config.vehicle_id)
@@ -133,9 +138,16 @@ class AgentShell:
         if self.counters.ticks % max(round(self.config.rate_hz), 1) == 0:
             # Rejections are summarised at most every 10 s; looking once a second is enough.
             self.reporter.report(self.core.inbox.stats(), now_ns=inp.now_ns)
+            self.input_reporter.report(self.input_rejections(), now_ns=inp.now_ns)
         self.counters.ticks += 1
         self.last_decision = out.decision
         return out.decision
+
+    def input_rejections(self) -> dict[str, int]:
+        """The autopilot link's dropped messages and the own reports not used, per reason."""
+        counts = {f"message {k}": n for k, n in self.link.rejected().items()}
+        counts.update({f"own state {k}": n for k, n in self.core.own_rejected.items()})
+        return counts
 
     def _publish(self, msg: Outgoing) -> None:
         self.bus.publish(msg.payload, category=CATEGORY[msg.category], entity_id=msg.entity_id)

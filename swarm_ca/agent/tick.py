@@ -12,6 +12,9 @@ Rules of a tick:
    reason, or superseded; the newest fresh message per key is held until it goes stale.
 2. Without a fresh own report the agent decides nothing new: it keeps its last decision for at
    most ``max_age_s``, then stops wanting avoidance (the autopilot's own timeouts take over).
+   A report whose state the bus would reject (``swarm_ca.io.messages.validate``: an altitude
+   or a speed out of the physical limits) counts as none: it is counted per reason in
+   ``own_rejected``, reported when the reports turn bad, and neither published nor used.
 3. The own-ship's state goes out on the bus every tick that has a fresh own report, stamped
    with its time of validity (rule 2: without one there is nothing true to say).
 4. The snapshot is every fresh state and track propagated to ``now_ns`` (``swarm_ca.io.world``);
@@ -55,7 +58,15 @@ from swarm_ca.io.encounter import Encounter, hold_step, partner_keys
 from swarm_ca.io.inbox import Inbox, Received
 from swarm_ca.io.inbox import Snapshot as BusSnapshot
 from swarm_ca.io.keys import Category
-from swarm_ca.io.messages import Command, Encoder, Intent, TimeLimits, VehicleState
+from swarm_ca.io.messages import (
+    Command,
+    Encoder,
+    Intent,
+    Rejected,
+    TimeLimits,
+    VehicleState,
+    validate,
+)
 from swarm_ca.io.world import (
     Origin,
     TrackTable,
@@ -141,6 +152,9 @@ class AgentCore:
     last_own_ns: int | None = None
     encounter: Encounter = field(default_factory=Encounter)
     following: _Following = field(default_factory=_Following)
+    own_rejected: dict[str, int] = field(default_factory=dict)
+    """Own reports not used because their state is invalid (rule 2), per reason."""
+    _own_bad: bool = False
     _prepared: tuple[int, VehicleState | None, Outgoing | None, list[str]] | None = None
 
     def __post_init__(self) -> None:
@@ -184,13 +198,6 @@ class AgentCore:
             own = None
         if own is None:
             return None, None, events
-        self.last_own_ns = now
-        if self.origin is None:
-            self.origin = Origin(own.lat_deg, own.lon_deg, own.alt_msl_m)
-            events.append(
-                f"origin set to the first own position {own.lat_deg:.6f}, "
-                f"{own.lon_deg:.6f}, {own.alt_msl_m:.1f} m"
-            )
         own_state = self.encoder.stamp(
             VehicleState(
                 vehicle_id=cfg.vehicle_id,
@@ -207,6 +214,25 @@ class AgentCore:
                 in_avoidance=bool(self.last_decision and self.last_decision.want_avoidance),
             )
         )
+        try:
+            validate(own_state, category=Category.STATE, key_id=cfg.vehicle_id)
+        except Rejected as bad:
+            reason = bad.reason.value
+            self.own_rejected[reason] = self.own_rejected.get(reason, 0) + 1
+            if not self._own_bad:
+                events.append(f"own report rejected ({reason}: {bad.detail}): not used")
+            self._own_bad = True
+            return None, None, events
+        if self._own_bad:
+            events.append("own reports valid again")
+            self._own_bad = False
+        self.last_own_ns = now
+        if self.origin is None:
+            self.origin = Origin(own.lat_deg, own.lon_deg, own.alt_msl_m)
+            events.append(
+                f"origin set to the first own position {own.lat_deg:.6f}, "
+                f"{own.lon_deg:.6f}, {own.alt_msl_m:.1f} m"
+            )
         out = Outgoing("state", cfg.vehicle_id, msgspec.msgpack.encode(own_state))
         return own_state, out, events
 

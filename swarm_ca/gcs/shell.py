@@ -23,7 +23,7 @@ from swarm_ca.gcs.tick import BridgedReport, GcsCore, GcsTickInput, GcsTickOutpu
 from swarm_ca.io.autopilot.commander import LinkCommander
 from swarm_ca.io.bus import Bus, ZenohBus
 from swarm_ca.io.capture import Capture, Outgoing
-from swarm_ca.io.inbox import RejectionReporter
+from swarm_ca.io.inbox import CountsReporter, RejectionReporter
 from swarm_ca.io.keys import Category
 from swarm_ca.io.messages import new_session_nonce
 from swarm_ca.io.pacing import run_paced, stop_on_signals
@@ -80,12 +80,15 @@ class GcsShell:
     counters: Counters = field(default_factory=Counters)
     commanders: dict[int, LinkCommander] = field(default_factory=dict)
     reporter: RejectionReporter = field(init=False)
+    input_reporter: CountsReporter = field(init=False)
+    """The bridged autopilots' bad messages and the reports not used (DESIGN.md §6)."""
     last: GcsTickOutput | None = None
     adsb: HubAdsb | None = None
 
     def __post_init__(self) -> None:
         self.core = GcsCore(self.config, session=new_session_nonce())
         self.reporter = RejectionReporter(logger=_LOG)
+        self.input_reporter = CountsReporter("bridged autopilot inputs", logger=_LOG)
         for category in (Category.STATE, Category.TRACK, Category.INTENT):
             self.bus.subscribe(self.capture, category=category)
         self.bus.declare_presence(role="gcs", entity_id=self.config.gcs_id)
@@ -115,6 +118,16 @@ class GcsShell:
             )
         return reports
 
+    def input_rejections(self) -> dict[str, int]:
+        """Per reason: the bridged links' dropped messages and the bridged reports not used."""
+        counts: dict[str, int] = {}
+        if self.hub is not None:
+            for vid in self.hub.vehicle_ids():
+                for k, n in self.hub.vehicle(vid).rejected().items():
+                    counts[f"vehicle {vid} message {k}"] = n
+        counts.update({f"state {k}": n for k, n in self.core.bridged_rejected.items()})
+        return counts
+
     def step(self) -> GcsTickOutput:
         """One decision tick (see the module docstring)."""
         started = time.perf_counter()
@@ -141,6 +154,7 @@ class GcsShell:
             _LOG.info("%s", event)
         if self.counters.ticks % max(round(self.config.rate_hz), 1) == 0:
             self.reporter.report(self.core.inbox.stats(), now_ns=inp.now_ns)
+            self.input_reporter.report(self.input_rejections(), now_ns=inp.now_ns)
         if self.on_tick is not None:
             self.on_tick(out)
         self.counters.ticks += 1

@@ -11,7 +11,9 @@ Rules of a tick:
    reason, or superseded; the newest fresh message per key is held until it goes stale.
 2. A bridged aircraft's telemetry becomes its ``VehicleState``, stamped with its own id (the
    ground station speaks for it on the bus) and published every tick; a bridged report older
-   than ``max_age_s`` is not used.
+   than ``max_age_s`` is not used, nor one whose state the bus would reject
+   (``swarm_ca.io.messages.validate``: counted per reason in ``bridged_rejected`` and reported
+   when that aircraft's reports turn bad).
 3. The snapshot is every fresh state and track propagated to ``now_ns`` (``swarm_ca.io.world``:
    widened track volumes, echoes and duplicates of fleet aircraft suppressed).
 4. One call of the core's fleet entry point (``swarm_ca.core.fleet_step``, with its spatial
@@ -41,7 +43,16 @@ from swarm_ca.io.capture import Outgoing, Sample
 from swarm_ca.io.encounter import Encounter, hold_step, partner_keys
 from swarm_ca.io.inbox import Inbox
 from swarm_ca.io.inbox import Snapshot as BusSnapshot
-from swarm_ca.io.messages import SCHEMA_VERSION, Command, Encoder, TimeLimits, VehicleState
+from swarm_ca.io.keys import Category
+from swarm_ca.io.messages import (
+    SCHEMA_VERSION,
+    Command,
+    Encoder,
+    Rejected,
+    TimeLimits,
+    VehicleState,
+    validate,
+)
 from swarm_ca.io.world import Origin, TrackTable, build_snapshot
 
 _MSGPACK = msgspec.msgpack.Encoder()
@@ -119,6 +130,9 @@ class GcsCore:
     encounters: dict[int, Encounter] = field(default_factory=dict)
     in_conflict: frozenset[int] = frozenset()
     _bridged_encoders: dict[int, Encoder] = field(default_factory=dict)
+    bridged_rejected: dict[str, int] = field(default_factory=dict)
+    """Bridged reports not used because their state is invalid (rule 2), per reason."""
+    _bridged_bad: set[int] = field(default_factory=set)
 
     def __post_init__(self) -> None:
         cfg = self.config
@@ -147,6 +161,21 @@ class GcsCore:
             if abs(now - b.stamp_ns) > cfg.max_age_s * 1e9:
                 continue
             state = self._bridged_state(b)
+            try:
+                validate(state, category=Category.STATE, key_id=b.vehicle_id)
+            except Rejected as bad:
+                reason = bad.reason.value
+                self.bridged_rejected[reason] = self.bridged_rejected.get(reason, 0) + 1
+                if b.vehicle_id not in self._bridged_bad:
+                    self._bridged_bad.add(b.vehicle_id)
+                    events.append(
+                        f"bridged vehicle {b.vehicle_id}: report rejected ({reason}: "
+                        f"{bad.detail}): not used"
+                    )
+                continue
+            if b.vehicle_id in self._bridged_bad:
+                self._bridged_bad.discard(b.vehicle_id)
+                events.append(f"bridged vehicle {b.vehicle_id}: reports valid again")
             states[b.vehicle_id] = state
             bridged_ids.add(b.vehicle_id)
             publish.append(Outgoing("state", b.vehicle_id, msgspec.msgpack.encode(state)))

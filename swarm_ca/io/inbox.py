@@ -27,6 +27,7 @@ from __future__ import annotations
 import logging
 import threading
 from collections import Counter
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Final, Generic, cast
 
@@ -461,3 +462,44 @@ class RejectionReporter:
         if overflow:
             parts.append(f"{overflow} samples on keys beyond the key limit")
         return f"bus inputs {since}: " + " | ".join(parts)
+
+
+class CountsReporter:
+    """Like :class:`RejectionReporter` for inputs that do not come from the bus.
+
+    ``report`` takes counters per reason (an autopilot link's rejected messages, an own report
+    that failed validation) and logs at most one WARNING line per ``interval_ns`` naming what
+    grew since the last line. Time is an argument.
+    """
+
+    def __init__(
+        self, what: str, *, interval_ns: int = 10_000_000_000, logger: logging.Logger | None = None
+    ) -> None:
+        self._what = what
+        self._interval_ns = interval_ns
+        self._logger = _LOG if logger is None else logger
+        self._last_report_ns: int | None = None
+        self._baseline: dict[str, int] = {}
+
+    def report(self, counts: Mapping[str, int], *, now_ns: int) -> str | None:
+        """Log and return a line if one is due and any count grew, else ``None``."""
+        if self._last_report_ns is not None and now_ns - self._last_report_ns < self._interval_ns:
+            return None
+        grown = {
+            k: n - self._baseline.get(k, 0)
+            for k, n in counts.items()
+            if n > self._baseline.get(k, 0)
+        }
+        if not grown:
+            return None
+        since = (
+            "since start"
+            if self._last_report_ns is None
+            else f"in the last {(now_ns - self._last_report_ns) / 1e9:.1f} s"
+        )
+        listed = ", ".join(f"{k} x{n}" for k, n in sorted(grown.items()))
+        line = f"{self._what} rejected {since}: {listed}"
+        self._logger.warning("%s", line)
+        self._last_report_ns = now_ns
+        self._baseline = dict(counts)
+        return line

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 
 import msgspec
 import pytest
@@ -165,3 +166,20 @@ async def test_publishes_state_and_intent_every_tick() -> None:
     )
     assert isinstance(intent, Intent)
     assert trial.shell.core.inbox.stats().rejected_total == 0
+
+
+@pytest.mark.asyncio
+async def test_the_autopilots_bad_messages_and_unused_reports_are_counted_for_the_log() -> None:
+    trial = Trial()
+    trial.link.rejected_counts = {"position_out_of_range": 4}
+    await trial.step(0)
+    trial.clock.t_s = 0.1
+    trial.link_clock.set(0.1)
+    trial.link.set_telemetry(
+        dataclasses.replace(telemetry(trial.own, 0.1, trial.link.mode), alt_msl_m=30_000.0)
+    )
+    trial.shell.step()
+    assert trial.shell.input_rejections() == {
+        "message position_out_of_range": 4,
+        "own state range": 1,
+    }

@@ -341,3 +341,43 @@ def test_intent_flags_are_the_others_published_flags_built_on_access() -> None:
         flags[5]  # the own-ship's memory is its own, never its echoed intent
     assert flags.get(4) is None
     assert len(IntentFlags(intents, own_id=1)) == 3
+
+
+@pytest.mark.parametrize(
+    ("bad", "reason"),
+    [
+        ({"alt_msl_m": 25_000.0}, "range"),
+        ({"vel_ned_mps": (300.0, 0.0, 0.0)}, "range"),
+        ({"alt_msl_m": math.nan}, "non_finite"),
+    ],
+)
+def test_an_own_report_the_bus_would_reject_is_counted_and_counts_as_none(
+    bad: dict[str, object], reason: str
+) -> None:
+    a, b = head_on(600.0)
+    core = AgentCore(config(1, max_age_s=1.0), session=11)
+    enc = Encoder(sender_id=2, session=2)
+    for k in range(80):
+        core.tick(tick_input(k * DT_S, a, [state_sample(b, enc, k * DT_S)]))
+    assert core.last_decision is not None
+    assert core.last_decision.want_avoidance
+    outs = []
+    for k in range(1, 15):
+        t = 8.0 + k * DT_S
+        inp = tick_input(t, a, [state_sample(b, enc, t)])
+        assert inp.own is not None
+        inp = msgspec.structs.replace(inp, own=msgspec.structs.replace(inp.own, **bad))
+        outs.append(core.tick(inp))
+    # Never published, never used: the last decision is held for max_age_s, then released
+    # (tick rule 2), exactly as without any report.
+    assert not any(m.category == "state" for o in outs for m in o.publish)
+    assert all(o.decision.want_avoidance for o in outs[:9])
+    assert outs[-1].decision.source == "none"
+    assert core.own_rejected == {reason: 14}
+    # Reported once when the reports turn bad, and once when they are good again.
+    events = [e for o in outs for e in o.events if "own report" in e]
+    assert len(events) == 1
+    assert reason in events[0]
+    good = core.tick(tick_input(9.5, a, [state_sample(b, enc, 9.5)]))
+    assert good.events == ["own reports valid again"]
+    assert any(m.category == "state" for m in good.publish)

@@ -277,6 +277,32 @@ def test_a_stale_bridged_report_is_not_used() -> None:
     assert not out.publish
 
 
+def test_a_bridged_report_the_bus_would_reject_is_counted_and_not_used() -> None:
+    a = head_on(600.0)[0]
+    core = GcsCore(gcs_config(), session=900)
+    r = a.report(0.0)
+    good = BridgedReport(
+        vehicle_id=1,
+        lat_deg=r.lat_deg,
+        lon_deg=r.lon_deg,
+        alt_msl_m=r.alt_msl_m,
+        vel_ned_mps=r.vel_ned_mps,
+        stamp_ns=r.stamp_ns,
+    )
+    fast = msgspec.structs.replace(good, vel_ned_mps=(300.0, 0.0, 0.0))
+    outs = [
+        core.tick(GcsTickInput(now_ns=r.stamp_ns + k, samples=[], bridged=[fast])) for k in range(3)
+    ]
+    assert all(o.commands == {} and not o.publish for o in outs)
+    assert core.bridged_rejected == {"range": 3}
+    events = [e for o in outs for e in o.events]
+    assert len(events) == 1
+    assert "bridged vehicle 1: report rejected (range" in events[0]
+    back = core.tick(GcsTickInput(now_ns=r.stamp_ns + 3, samples=[], bridged=[good]))
+    assert "bridged vehicle 1: reports valid again" in back.events
+    assert [m.entity_id for m in back.publish if m.category == "state"] == [1]
+
+
 def test_intruder_tracks_are_avoided_and_never_coordinated() -> None:
     own = Aircraft(1, np.array([0.0, -150.0, 50.0]), 0.0)
     t = 0.0

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from io_factories import EXAMPLES, FLEET, T0_NS, command, intent, pack, raw, report, state
 
-from swarm_ca.io.inbox import Inbox, InboxStats, RejectionReporter
+from swarm_ca.io.inbox import CountsReporter, Inbox, InboxStats, RejectionReporter
 from swarm_ca.io.keys import Category, cmd_key, intent_key, state_key, track_key
 from swarm_ca.io.messages import Encoder, Reason, TimeLimits
 
@@ -362,3 +362,26 @@ def test_reporter_names_duplicates_and_caps_the_key_list() -> None:
     assert "rejected 8 (malformed=8)" in line
     assert "+5 more keys" in line
     assert "two publishers on one id: swarm/alpha/state/20 (sender ids [20], 2 sessions)" in line
+
+
+def test_counts_reporter_names_what_grew_at_most_once_per_interval(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    logger = logging.getLogger("test.counts.reporter")
+    reporter = CountsReporter("vehicle 1: autopilot inputs", interval_ns=10_000 * MS, logger=logger)
+    with caplog.at_level(logging.WARNING, logger="test.counts.reporter"):
+        assert reporter.report({}, now_ns=T0_NS) is None
+        first = reporter.report({"message position_out_of_range": 2}, now_ns=T0_NS)
+        too_soon = {"message position_out_of_range": 5, "own state range": 1}
+        assert reporter.report(too_soon, now_ns=T0_NS + 5_000 * MS) is None
+        second = reporter.report(too_soon, now_ns=T0_NS + 10_000 * MS)
+        assert reporter.report(too_soon, now_ns=T0_NS + 30_000 * MS) is None  # nothing new
+    assert first == (
+        "vehicle 1: autopilot inputs rejected since start: message position_out_of_range x2"
+    )
+    assert second == (
+        "vehicle 1: autopilot inputs rejected in the last 10.0 s: "
+        "message position_out_of_range x3, own state range x1"
+    )
+    assert [r.getMessage() for r in caplog.records] == [first, second]
+    assert all(r.levelno == logging.WARNING for r in caplog.records)

@@ -57,6 +57,7 @@ class FakeAutopilotLink:
         self.refuse_modes: set[str] = set()
         self.traffic: dict[int, AdsbReport] = {}
         self._latency = LatencyStats()
+        self.rejected_counts: dict[str, int] = {}
         self.closed = False
 
     # test controls ---------------------------------------------------------
@@ -166,6 +167,10 @@ class FakeAutopilotLink:
     def latency(self) -> LatencyStats:
         """See :class:`~swarm_ca.io.autopilot.link.AutopilotLink`."""
         return self._latency
+
+    def rejected(self) -> dict[str, int]:
+        """See :class:`~swarm_ca.io.autopilot.link.AutopilotLink` (set ``rejected_counts``)."""
+        return dict(self.rejected_counts)
 
     async def close(self) -> None:
         """See :class:`~swarm_ca.io.autopilot.link.AutopilotLink`."""

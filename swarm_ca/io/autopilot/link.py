@@ -93,6 +93,10 @@ class AutopilotLink(Protocol):
         """Decision-to-first-bytes latency of the setpoints."""
         ...
 
+    def rejected(self) -> dict[str, int]:
+        """Autopilot messages dropped at the edge (malformed, out of range, no fix), per reason."""
+        ...
+
     async def close(self) -> None:
         """Stop streaming and release the connection."""
         ...

@@ -131,7 +131,7 @@ class MavsdkLink:
         self._transition = False
         self._pending_mode: str | None = None
         self._closed = False
-        self.rejected: dict[str, int] = {}
+        self._rejected: dict[str, int] = {}
 
     @staticmethod
     async def open(
@@ -199,7 +199,7 @@ class MavsdkLink:
     def _on_position(self, p: Any) -> None:
         vals = (p.latitude_deg, p.longitude_deg, p.absolute_altitude_m, p.relative_altitude_m)
         if not all(math.isfinite(v) for v in vals) or abs(vals[0]) > 90 or abs(vals[1]) > 180:
-            self.rejected["position"] = self.rejected.get("position", 0) + 1
+            self._rejected["position"] = self._rejected.get("position", 0) + 1
             return
         self._pos = p
         self._pos_s = self.clock.now()
@@ -305,13 +305,17 @@ class MavsdkLink:
         """See :class:`~swarm_ca.io.autopilot.link.AutopilotLink`."""
         return self._latency
 
+    def rejected(self) -> dict[str, int]:
+        """See :class:`~swarm_ca.io.autopilot.link.AutopilotLink`."""
+        return dict(self._rejected)
+
     def set_setpoint(self, setpoint: Setpoint) -> None:
         """See :class:`~swarm_ca.io.autopilot.link.AutopilotLink`."""
         problem = validate_setpoint(setpoint)
         if problem is None and not isinstance(setpoint, VelocityNed):
             problem = "MAVSDK offboard flies VelocityNed setpoints only"
         if problem is not None:
-            self.rejected[problem] = self.rejected.get(problem, 0) + 1
+            self._rejected[problem] = self._rejected.get(problem, 0) + 1
             return
         self._seq += 1
         if self._latest is not None and self._latest[0] > self._sent_seq:
@@ -342,7 +346,9 @@ class MavsdkLink:
                 try:
                     await self._hand_over(sp)
                 except Exception:
-                    self.rejected["set_velocity_ned"] = self.rejected.get("set_velocity_ned", 0) + 1
+                    self._rejected["set_velocity_ned"] = (
+                        self._rejected.get("set_velocity_ned", 0) + 1
+                    )
                 self._sent_seq = seq
                 self._latency.add(self.clock.now() - offered)
                 continue

@@ -416,6 +416,10 @@ class VehicleLink:
         """See :class:`~swarm_ca.io.autopilot.link.AutopilotLink`."""
         return self._session.schedule.latency
 
+    def rejected(self) -> dict[str, int]:
+        """See :class:`~swarm_ca.io.autopilot.link.AutopilotLink`."""
+        return dict(self._session.rejected)
+
     # events
     def subscribe(self, callback: Callable[[LinkEvent], None]) -> Callable[[], None]:
         """See :class:`~swarm_ca.io.autopilot.link.AutopilotLink`."""
