@@ -6,6 +6,7 @@ Rules
    sample's key and counts the arrival; it never decodes, never blocks on a tick's work, and
    never raises.
 2. A sample replaced by a newer one on the same key before a tick took it is *superseded*.
+   The last one superseded before a tick is kept beside the newest, for rule 5 only.
 3. ``poll`` (the decision tick) takes every pending sample, and each becomes exactly one of
    *used* or *rejected* with a :class:`~swarm_ca.io.messages.Reason`. Hence, per key and in
    total, ``received == used + rejected + superseded + pending`` whenever :meth:`Inbox.stats`
@@ -17,7 +18,10 @@ Rules
 5. Two publishers on one key: a key's session nonce switching back to a nonce seen within
    ``duplicate_window_ns`` (A, B, A). A restarted publisher switches once (A, B) and is not
    reported. The second publisher's messages are still validated and used; the report is
-   what tells an operator which ids are claimed twice.
+   what tells an operator which ids are claimed twice. The session watch sees the superseded
+   sample kept by rule 2 before the newest (decoded and validated, else ignored; it stays
+   superseded): two publishers whose samples always reach a tick in the same order would
+   otherwise only ever show the later one.
 6. At most ``max_keys`` keys are tracked; arrivals on further keys are only counted as
    ``overflow``, so a flood of made-up ids cannot grow memory without bound.
 """
@@ -46,6 +50,7 @@ from swarm_ca.io.messages import (
     VehicleState,
     check_time,
     decode,
+    session_of,
 )
 
 _LOG: Final = logging.getLogger(__name__)
@@ -154,6 +159,8 @@ class InboxStats(msgspec.Struct, frozen=True, kw_only=True):
 class _Pending:
     payload: bytes
     recv_ns: int
+    displaced: tuple[bytes, int] | None = None
+    """The sample this one superseded (payload, receive time), for the session watch."""
 
 
 @dataclass(slots=True)
@@ -227,9 +234,12 @@ class Inbox:
                     return
                 counts = self._counts[key] = _Counts()
             counts.received += 1
-            if key in self._pending:
+            before = self._pending.get(key)
+            if before is None:
+                self._pending[key] = _Pending(payload, recv_ns)
+            else:
                 counts.superseded += 1
-            self._pending[key] = _Pending(payload, recv_ns)
+                self._pending[key] = _Pending(payload, recv_ns, (before.payload, before.recv_ns))
 
     def poll(self, *, now_ns: int) -> Snapshot:
         """Take every pending sample, decode and account for each, and return the snapshot."""
@@ -304,6 +314,16 @@ class Inbox:
         if parsed is None or parsed.category is Category.ALIVE:
             raise Rejected(Reason.BAD_KEY, f"{key!r} is not a data key of fleet {self._fleet!r}")
         message = decode(sample.payload, category=parsed.category, key_id=parsed.entity_id)
+        if sample.displaced is not None:
+            payload, recv_ns = sample.displaced
+            # The usual case, one publisher faster than the tick, costs a header read only.
+            if session_of(payload) not in (None, message.session):
+                try:
+                    earlier = decode(payload, category=parsed.category, key_id=parsed.entity_id)
+                except Rejected:
+                    pass
+                else:
+                    self._watch_sessions(key, earlier, recv_ns=recv_ns)
         self._watch_sessions(key, message, recv_ns=sample.recv_ns)
         check_time(message, now_ns=now_ns, limits=self._limits)
         held = self._held.get(key)

@@ -311,6 +311,26 @@ class _Envelope(msgspec.Struct):
 
 
 _ENVELOPE_DECODER: Final = msgspec.msgpack.Decoder(_Envelope)
+
+
+class _Session(msgspec.Struct):
+    session: int = _UNSTAMPED
+
+
+_SESSION_DECODER: Final = msgspec.msgpack.Decoder(_Session)
+
+
+def session_of(payload: bytes | bytearray | memoryview) -> int | None:
+    """The ``session`` nonce of a payload without decoding the rest; None if unreadable.
+
+    Nothing is validated: only :func:`decode` makes a message of bytes.
+    """
+    try:
+        return _SESSION_DECODER.decode(payload).session
+    except msgspec.MsgspecError:
+        return None
+
+
 _KNOWN_KINDS: Final = frozenset(c.value for c in MESSAGE_TYPES)
 # msgspec words a violated Meta constraint "Expected `int` >= 1" or "... of length <= 256";
 # a wrong type reads "Expected `int`, got `str`" and a bad shape "of length 3, got 2".

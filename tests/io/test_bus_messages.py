@@ -26,6 +26,7 @@ from swarm_ca.io.messages import (
     VehicleState,
     check_time,
     decode,
+    session_of,
     validate,
 )
 
@@ -550,6 +551,21 @@ junk = st.one_of(
     st.lists(st.integers(min_value=-10, max_value=10), max_size=5),
     st.dictionaries(st.text(max_size=5), st.integers(-(2**63), 2**64 - 1), max_size=3),
 )
+
+
+@given(st.one_of(states(), reports(), intents(), commands()), st.integers(1, 2**64 - 1))
+def test_session_of_reads_the_nonce_that_decode_would(
+    drawn: tuple[AnyMessage, int], session: int
+) -> None:
+    message, sender_id = drawn
+    payload = msgspec.msgpack.encode(Encoder(sender_id=sender_id, session=session).stamp(message))
+    assert session_of(payload) == session
+
+
+@given(payload=st.binary(max_size=300))
+def test_session_of_arbitrary_bytes_is_an_int_or_none(payload: bytes) -> None:
+    got = session_of(payload)
+    assert got is None or isinstance(got, int)
 
 
 @given(payload=st.binary(max_size=300), category=st.sampled_from(ALL))

@@ -267,6 +267,35 @@ def test_two_live_publishers_on_one_id_are_reported() -> None:
     assert duplicate.detections == 3  # A->B is a possible restart; each switch back is not
 
 
+def test_two_publishers_whose_samples_always_arrive_in_one_order_are_reported() -> None:
+    # Both at the tick rate, B always just after A: every tick takes B and A is superseded.
+    inbox = new_inbox()
+    a, b = Encoder(sender_id=7, session=111), Encoder(sender_id=7, session=222)
+    key = state_key(FLEET, 7)
+    for i in range(5):
+        now_ns = T0_NS + i * 100 * MS
+        inbox.put(key, a.encode(state(7, stamp_ns=now_ns)), recv_ns=now_ns)
+        inbox.put(key, b.encode(state(7, stamp_ns=now_ns + MS)), recv_ns=now_ns + MS)
+        inbox.poll(now_ns=now_ns + 2 * MS)
+    stats = inbox.stats()
+    assert stats.duplicates[key].sessions == (111, 222)
+    assert stats.duplicates[key].detections >= 4
+    assert (stats.keys[key].used, stats.keys[key].superseded) == (5, 5)
+    assert_invariant(stats)
+
+
+def test_one_publisher_faster_than_the_tick_is_not_a_duplicate() -> None:
+    inbox = new_inbox()
+    a = Encoder(sender_id=7, session=111)
+    key = state_key(FLEET, 7)
+    for i in range(20):
+        now_ns = T0_NS + i * 50 * MS
+        inbox.put(key, a.encode(state(7, stamp_ns=now_ns)), recv_ns=now_ns)
+        if i % 2:
+            inbox.poll(now_ns=now_ns + MS)
+    assert inbox.stats().duplicates == {}
+
+
 def test_two_ground_stations_commanding_one_vehicle_are_reported() -> None:
     inbox = new_inbox()
     gcs_a, gcs_b = Encoder(sender_id=900), Encoder(sender_id=901)
