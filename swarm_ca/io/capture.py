@@ -2,10 +2,13 @@
 
 The bus callback (a Zenoh thread) only stores ``(payload, receive time)`` under the sample's key
 and counts the arrival; a newer sample on the same key replaces an older one and counts it as
-superseded. The tick drains everything at once, in arrival order, and hands it to the
-:class:`~swarm_ca.io.inbox.Inbox` on its own thread. The drained samples are exactly the tick's
-bus inputs, which is what a replay log records: feeding them to a fresh inbox reproduces the
-tick bit for bit.
+superseded, and the last one replaced is kept beside it (the inbox's watch for two publishers on
+one id needs to see both: with only the newest per tick, two publishers in a fixed order would
+only ever show the later one). The tick drains everything at once and hands it to the
+:class:`~swarm_ca.io.inbox.Inbox` on its own thread: the kept superseded samples first, then the
+newest per key, each part in arrival order (per key, oldest first). The drained samples are
+exactly the tick's bus inputs, which is what a replay log records: feeding them to a fresh inbox
+reproduces the tick bit for bit.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ class Outgoing(msgspec.Struct, frozen=True, array_like=True):
 
 
 class Capture:
-    """Latest sample per key between ticks (a bus :class:`~swarm_ca.io.bus.Sink`).
+    """Latest sample per key between ticks and the last one it replaced (a bus ``Sink``).
 
     Parameters
     ----------
@@ -44,6 +47,7 @@ class Capture:
     def __init__(self, *, max_keys: int = 8192) -> None:
         self._lock = threading.Lock()
         self._latest: dict[str, Sample] = {}
+        self._replaced: dict[str, Sample] = {}
         self._max_keys = max_keys
         self.received = 0
         self.superseded = 0
@@ -53,17 +57,22 @@ class Capture:
         """Store one sample (bus thread; never blocks on the tick's work, never raises)."""
         with self._lock:
             self.received += 1
-            if key in self._latest:
+            before = self._latest.pop(key, None)
+            if before is not None:
                 self.superseded += 1
-                # Re-insert so that the drain order is the order of the latest arrivals.
-                del self._latest[key]
+                # Re-inserted below, so that the drain order is the order of the latest arrivals.
+                self._replaced.pop(key, None)
+                self._replaced[key] = before
             elif len(self._latest) >= self._max_keys:
                 self.overflow += 1
                 return
             self._latest[key] = Sample(key, bytes(payload), recv_ns)
 
     def drain(self) -> list[Sample]:
-        """Every sample stored since the last drain, oldest arrival first."""
+        """The samples stored since the last drain: the kept superseded ones, then the newest."""
         with self._lock:
             taken, self._latest = self._latest, {}
-        return list(taken.values())
+            replaced, self._replaced = self._replaced, {}
+        if not replaced:
+            return list(taken.values())
+        return [*replaced.values(), *taken.values()]
