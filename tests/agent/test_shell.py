@@ -183,3 +183,21 @@ async def test_the_autopilots_bad_messages_and_unused_reports_are_counted_for_th
         "message position_out_of_range": 4,
         "own state range": 1,
     }
+
+
+@pytest.mark.asyncio
+async def test_a_second_publisher_of_a_neighbours_id_is_reported() -> None:
+    # A spoofer (or a misconfigured second agent) publishes vehicle 2's state just after the
+    # real one, at the same rate: every tick the newest sample is the spoofer's.
+    trial = Trial()
+    spoofer = Encoder(sender_id=2, session=999)
+    for k in range(5):
+        trial.clock.t_s = t = k * DT_S
+        trial.link_clock.set(t)
+        trial.link.set_telemetry(telemetry(trial.own, t, trial.link.mode))
+        for enc in (trial.enc, spoofer):
+            state = trial.other.state(enc, t)
+            trial.net.inject(data_key(FLEET, Category.STATE, 2), msgspec.msgpack.encode(state))
+        trial.shell.step()
+    dup = trial.shell.core.inbox.stats().duplicates[data_key(FLEET, Category.STATE, 2)]
+    assert dup.sessions == (2, 999)
