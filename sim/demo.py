@@ -3,7 +3,9 @@
 It starts, as separate processes, a Zenoh router (``swarm-ca router``), simulated ArduCopter
 vehicles (``python -m sim.vehicle``) flying back-and-forth route-surveillance legs, an agent
 (``swarm-ca agent``) per aircraft that has a companion computer, and in the centralised and
-mixed modes the ground station (``swarm-ca gcs``). It flies the non-cooperative intruders itself.
+mixed modes the ground station (``swarm-ca gcs``). It flies the head-on intruder itself (its
+sensor tracks are published by this process); the ADS-B intruder of the mixed mode is traffic
+that vehicle 7's simulator reports (``--traffic``).
 The legs are laid out for encounters that would collide without avoidance, far apart:
 
 - **head-on**: two aircraft on one leg, 180 degrees out of phase (Ch. IV §2.1);

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from typing import Any, Final
 
 
 def _positive(name: str, value: float) -> None:
@@ -38,6 +38,17 @@ class CommandLimits:
             _positive(f"limits.{f.name}", getattr(self, f.name))
 
 
+PRUNE_FACTOR: Final = 1.5
+"""The default pruning radius in units of DMAX."""
+
+
+class _FollowsDmax(float):
+    """The type of the pruning radius's default: replaced by ``PRUNE_FACTOR * dmax_m``."""
+
+
+_FOLLOWS_DMAX: Final = _FollowsDmax(PRUNE_FACTOR * 400.0)
+
+
 @dataclass(frozen=True, slots=True)
 class AvoidanceParams:
     """Parameters of the production layer.
@@ -56,7 +67,8 @@ class AvoidanceParams:
         Decision period; integration step of the Kestrel speed and pitch commands (Eqs. (9)-(10)).
     prune_radius_m : float or None
         Intruders farther than this (slant range) are not considered at all; must be >= DMAX.
-        None considers every intruder (the thesis).
+        Not given: ``PRUNE_FACTOR`` (1.5) times ``dmax_m``. None considers every intruder (the
+        thesis).
     tie_rule : bool
         Break exact ties of the bound rates deterministically (right turn; climb, then the
         coordination by id), instead of by rounding.
@@ -114,7 +126,7 @@ class AvoidanceParams:
     vo_m: float = 10.0
     nav_gain: float = 2.0
     dt_s: float = 0.1
-    prune_radius_m: float | None = 600.0
+    prune_radius_m: float | None = _FOLLOWS_DMAX
     tie_rule: bool = True
     tie_rel_tol: float = 1e-9
     min_speed_rule: bool = True
@@ -154,12 +166,15 @@ class AvoidanceParams:
             number = isinstance(m, int | float) and not isinstance(m, bool)
             if not (number and math.isfinite(m) and m >= 0.0):
                 raise ValueError(f"latch_hold_margin must be >= 0 or None, got {m!r}")
+        if type(self.prune_radius_m) is _FollowsDmax:
+            object.__setattr__(self, "prune_radius_m", PRUNE_FACTOR * self.dmax_m)
         if self.prune_radius_m is not None:
             _positive("prune_radius_m", self.prune_radius_m)
             if self.prune_radius_m < self.dmax_m:
                 raise ValueError(
                     f"prune_radius_m ({self.prune_radius_m}) must be >= dmax_m ({self.dmax_m}): "
                     "commands are gated at DMAX, so every intruder within DMAX must have a cone"
+                    f" (leave it out to follow dmax_m: {PRUNE_FACTOR:g} x dmax_m)"
                 )
         if self.max_abs_fpa_rad >= math.pi / 2.0:
             raise ValueError("max_abs_fpa_rad must be below pi/2")

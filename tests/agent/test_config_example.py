@@ -17,6 +17,7 @@ REPO = Path(__file__).resolve().parents[2]
 EXAMPLE = REPO / "deploy" / "agent.example.toml"
 ZENOH_FILE_LINE = '# config = "deploy/zenoh/client.json5"'
 DT_LINE = "# dt_s = 0.1 "
+PRUNE_LINE = "# prune_radius_m = 600.0 "
 
 
 def test_the_example_loads_with_the_demo_values() -> None:
@@ -60,9 +61,12 @@ def test_the_example_names_every_field() -> None:
     top = {in_tables.get(f.name, f.name) for f in fields(AgentConfig)}
     assert set(data) == top
     assert set(data["gcs"]) == {"follow", "takeover_hysteresis_s"}
-    # dt_s is shown commented out: it follows rate_hz unless given, and given it must equal it.
-    assert set(data["avoidance"]) == {f.name for f in fields(AvoidanceParams)} - {"dt_s"}
+    # dt_s and prune_radius_m are shown commented out: they follow rate_hz and dmax_m unless
+    # given (dt_s, given, must equal 1 / rate_hz).
+    followers = {"dt_s", "prune_radius_m"}
+    assert set(data["avoidance"]) == {f.name for f in fields(AvoidanceParams)} - followers
     assert DT_LINE in EXAMPLE.read_text(encoding="utf-8")
+    assert PRUNE_LINE in EXAMPLE.read_text(encoding="utf-8")
     assert set(data["avoidance"]["limits"]) == {f.name for f in fields(CommandLimits)}
     assert set(data["tracks"]) == {f.name for f in fields(TrackPolicy)}
     # The Zenoh file (config_file, spelt `config`) is shown commented out: it changes what the

@@ -718,6 +718,19 @@ def test_params_from_mapping_reads_a_good_table() -> None:
     assert q.limits == CommandLimits(turn_rate_max_radps=0.2)
 
 
+def test_the_pruning_radius_follows_dmax_unless_given() -> None:
+    assert AvoidanceParams().prune_radius_m == 600.0  # 1.5 x the thesis's DMAX of 400 m
+    assert AvoidanceParams(dmax_m=800.0).prune_radius_m == 1200.0
+    assert AvoidanceParams.from_mapping({"dmax_m": 1000.0}).prune_radius_m == 1500.0
+    assert AvoidanceParams(dmax_m=800.0, prune_radius_m=900.0).prune_radius_m == 900.0
+    assert AvoidanceParams(dmax_m=800.0, prune_radius_m=None).prune_radius_m is None
+    assert type(AvoidanceParams().prune_radius_m) is float  # a plain value once built
+    assert AvoidanceParams() == AvoidanceParams(prune_radius_m=600.0)
+    # A replaced DMAX keeps the radius already resolved: the error says what to do.
+    with pytest.raises(ValueError, match="leave it out to follow dmax_m"):
+        replace(AvoidanceParams(), dmax_m=800.0)
+
+
 def test_decide_own_rejects_an_unknown_own_id() -> None:
     snap = Snapshot.of(Traffic.create(**GOOD))  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="not in the traffic"):
