@@ -4,7 +4,24 @@ Each encounter is placed in its own cell of a grid far wider than the pruning ra
 call of ``fleet_step`` per time step decides for every aircraft of every encounter and no two
 encounters ever see each other. Kinematics are the ideal simulation's (explicit Euler, perfect
 tracking). Encounters can be flown with avoidance and without (the same seeds), which gives the
-risk ratio of DESIGN.md §7.
+risk ratio of DESIGN.md §7 (``sim.stats`` puts confidence intervals on it).
+
+Route measures (DESIGN.md §7, the thesis's "impact on the sensor's route coverage"): each
+aircraft's planned route is the straight line it starts on, flown at its starting speed. Its
+*deviation* is its horizontal distance from that line. A stretch of the route counts as covered
+when the aircraft flies along it within ``swath_half_width_m`` of it (a downward sensor's
+half-swath), and the *coverage lost* is the part of the route the plan would have covered in the
+run that was not: off the route, slowed down, or flown the wrong way. Without avoidance both are
+0 for every aircraft.
+
+Without ``route_return`` an aircraft keeps whatever velocity the avoidance left it with (the
+thesis's scenarios, and the classic encounter-model batch: separation measures only). With it,
+each aircraft flies its mission as an agent does: avoidance is wanted while in conflict, for
+``hold_s`` after the last tick in conflict, and after that while the other aircraft of its
+encounter still closes inside DMAX (``swarm_ca.io.encounter``'s hold rule), the velocity held
+meanwhile; then it steers back onto its route (course toward a point ``RETURN_LOOKAHEAD_M``
+ahead on the line, its starting speed and height), the way the simulated vehicle's mission does.
+The route measures mean something only then.
 """
 
 from __future__ import annotations
@@ -16,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from swarm_ca.core import AvoidanceParams, FleetMemory, Snapshot, Traffic, fleet_step
+from swarm_ca.io.encounter import RELEASE_R
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -80,6 +98,10 @@ class BatchResult:
     avoid_steps: IntArray
     steps: int
     aircraft: int
+    max_deviation_m: FloatArray
+    """The largest distance of any of its aircraft from its planned route (module docstring)."""
+    coverage_lost: FloatArray
+    """The mean over its aircraft of the fraction of planned route coverage lost, 0 to 1."""
 
 
 def fly_batch(
@@ -90,6 +112,9 @@ def fly_batch(
     avoidance: bool = True,
     spacing_m: float = 20_000.0,
     nmac_m: tuple[float, float] = (15.0, 5.0),
+    swath_half_width_m: float = 50.0,
+    route_return: bool = False,
+    hold_s: float = 3.0,
 ) -> BatchResult:
     """Fly every encounter at once; see the module docstring.
 
@@ -97,6 +122,10 @@ def fly_batch(
     ----------
     nmac_m : (lateral, vertical)
         Near-collision cylinder, fixed per evaluation.
+    swath_half_width_m : float
+        How far off its route an aircraft still covers it (route measures, module docstring).
+    route_return, hold_s : bool, float
+        Fly back to the route once avoidance is no longer wanted (module docstring).
     """
     e, a = encounters.shape
     if params.prune_radius_m is None or spacing_m < 4 * params.prune_radius_m + 2_000.0:
@@ -119,7 +148,15 @@ def fly_batch(
     nmac = np.zeros(e, dtype=np.bool_)
     avoid = np.zeros(e, dtype=np.int64)
     pairs = [(i, j) for i in range(a) for j in range(i + 1, a)]
-    for _ in range(steps + 1):
+    route_start = pos[:, :2].copy()
+    route_dir = np.column_stack((np.cos(course), np.sin(course)))
+    planned_m = speed * dt * (steps + 1)  # one step flown per sample below
+    covered_m = np.zeros(e * a)
+    deviation_m = np.zeros(e * a)
+    route_course, route_z, route_speed = course.copy(), pos[:, 2].copy(), speed.copy()
+    in_encounter = np.zeros(e * a, dtype=np.bool_)
+    last_conflict_s = np.full(e * a, -np.inf)
+    for k in range(steps + 1):
         p3 = pos.reshape(e, a, 3)
         for i, j in pairs:
             d = p3[:, i] - p3[:, j]
@@ -136,13 +173,127 @@ def fly_batch(
             memory, dec = fleet_step(memory, Snapshot.of(traffic), params)
             cmd_course, cmd_fpa, cmd_acc = dec.course_rate_radps, dec.fpa_rate_radps, dec.accel_mps2
             avoid += dec.in_conflict.reshape(e, a).any(axis=1)
+            if route_return:
+                t_s = k * dt
+                conflict = dec.in_conflict
+                last_conflict_s = np.where(conflict, t_s, last_conflict_s)
+                in_encounter |= conflict
+                in_encounter &= (
+                    conflict
+                    | (t_s - last_conflict_s < hold_s)
+                    | _partner_holds(
+                        pos, speed, course, fpa, e, a, params.dmax_m, RELEASE_R * params.r_lat_m
+                    )
+                )
+                back = _route_commands(
+                    pos, speed, course, fpa, route_start, route_course, route_z, route_speed
+                )
+                cmd_course = np.where(in_encounter, cmd_course, back[0])
+                cmd_fpa = np.where(in_encounter, cmd_fpa, back[1])
+                cmd_acc = np.where(in_encounter, cmd_acc, back[2])
         else:
             cmd_course = cmd_fpa = cmd_acc = np.zeros(e * a)
         cos_g = np.cos(fpa)
-        pos = pos + dt * np.column_stack(
+        step_m = dt * np.column_stack(
             (speed * cos_g * np.cos(course), speed * cos_g * np.sin(course), speed * np.sin(fpa))
         )
+        rel = pos[:, :2] - route_start
+        cross_m = np.abs(rel[:, 0] * route_dir[:, 1] - rel[:, 1] * route_dir[:, 0])
+        np.maximum(deviation_m, cross_m, out=deviation_m)
+        along_m = step_m[:, 0] * route_dir[:, 0] + step_m[:, 1] * route_dir[:, 1]
+        covered_m += np.where(cross_m <= swath_half_width_m, np.maximum(along_m, 0.0), 0.0)
+        pos = pos + step_m
         course = course + cmd_course * dt
         fpa = fpa + cmd_fpa * dt
         speed = speed + cmd_acc * dt
-    return BatchResult(min_h, min_r, lost, nmac, avoid, steps, e * a)
+    lost_frac = np.clip(1.0 - covered_m / np.maximum(planned_m, 1e-9), 0.0, 1.0)
+    return BatchResult(
+        min_h,
+        min_r,
+        lost,
+        nmac,
+        avoid,
+        steps,
+        e * a,
+        deviation_m.reshape(e, a).max(axis=1),
+        lost_frac.reshape(e, a).mean(axis=1),
+    )
+
+
+RETURN_LOOKAHEAD_M = 100.0
+"""How far ahead on its route an aircraft flying back aims (the return's gentleness)."""
+RETURN_TURN_GAIN_PS = 0.5
+RETURN_TURN_MAX_RADPS = 0.3
+RETURN_ACCEL_GAIN_PS = 0.5
+RETURN_ACCEL_MAX_MPS2 = 1.0
+RETURN_CLIMB_TIME_S = 20.0
+RETURN_FPA_MAX_RAD = 0.2
+RETURN_FPA_GAIN_PS = 1.0
+RETURN_FPA_RATE_MAX_RADPS = 0.3
+
+
+def _partner_holds(
+    pos: FloatArray,
+    speed: FloatArray,
+    course: FloatArray,
+    fpa: FloatArray,
+    e: int,
+    a: int,
+    dmax_m: float,
+    release_m: float,
+) -> BoolArray:
+    """Per aircraft: a partner closes inside DMAX or is within ``release_m`` horizontally.
+
+    ``swarm_ca.io.encounter.partner_holds``, vectorised over encounters.
+    """
+    vel = np.column_stack(
+        (
+            speed * np.cos(fpa) * np.cos(course),
+            speed * np.cos(fpa) * np.sin(course),
+            speed * np.sin(fpa),
+        )
+    ).reshape(e, a, 3)
+    p3 = pos.reshape(e, a, 3)
+    closing = np.zeros((e, a), dtype=np.bool_)
+    for i in range(a):
+        for j in range(i + 1, a):
+            d = p3[:, j] - p3[:, i]
+            rel_v = vel[:, j] - vel[:, i]
+            near = np.einsum("ij,ij->i", d, d) < dmax_m * dmax_m
+            holds = near & (np.einsum("ij,ij->i", d, rel_v) < 0.0)
+            holds |= np.hypot(d[:, 0], d[:, 1]) < release_m
+            closing[:, i] |= holds
+            closing[:, j] |= holds
+    return closing.reshape(-1)
+
+
+def _route_commands(
+    pos: FloatArray,
+    speed: FloatArray,
+    course: FloatArray,
+    fpa: FloatArray,
+    route_start: FloatArray,
+    route_course: FloatArray,
+    route_z: FloatArray,
+    route_speed: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Course, flight-path-angle and speed rates that bring each aircraft back onto its route."""
+    rel = pos[:, :2] - route_start
+    right_m = rel[:, 0] * np.sin(route_course) - rel[:, 1] * np.cos(route_course)
+    desired = route_course + np.arctan2(right_m, RETURN_LOOKAHEAD_M)
+    error = np.angle(np.exp(1j * (desired - course)))
+    turn = np.clip(RETURN_TURN_GAIN_PS * error, -RETURN_TURN_MAX_RADPS, RETURN_TURN_MAX_RADPS)
+    accel = np.clip(
+        RETURN_ACCEL_GAIN_PS * (route_speed - speed), -RETURN_ACCEL_MAX_MPS2, RETURN_ACCEL_MAX_MPS2
+    )
+    fpa_target = np.clip(
+        (route_z - pos[:, 2]) / (RETURN_CLIMB_TIME_S * np.maximum(speed, 1.0)),
+        -RETURN_FPA_MAX_RAD,
+        RETURN_FPA_MAX_RAD,
+    )
+    fpa_rate = np.clip(
+        RETURN_FPA_GAIN_PS * (fpa_target - fpa),
+        -RETURN_FPA_RATE_MAX_RADPS,
+        RETURN_FPA_RATE_MAX_RADPS,
+    )
+    return turn, fpa_rate, accel

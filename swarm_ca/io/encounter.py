@@ -9,9 +9,15 @@ Rules
    ``(sensor id, track id)`` for a sensor track (stable keys, not the snapshot's dense ids).
 2. Avoidance is wanted while in conflict, for at least ``clear_hysteresis_s`` after the last
    tick in conflict, and after that as long as any partner is still closing inside ``dmax_m``
-   (its closest approach is ahead). Meanwhile the setpoint holds the current velocity: the
+   (its closest approach is ahead) or is horizontally within ``RELEASE_R`` times its protected
+   radius R (it has not drawn away yet). Meanwhile the setpoint holds the current velocity: the
    tangent to the protected volume that the avoidance reached. Handing back earlier lets the
-   mission steer straight back into the conflict at shorter range, again and again.
+   mission steer straight back into the conflict at shorter range, again and again; and a
+   mission turning back towards its route right beside a partner that has only just stopped
+   closing puts the velocity deep inside that partner's cone at a range where the guidance
+   cannot get it out (``sim.batch`` with its route return: 39 losses of separation in 2000
+   random encounters without the release range, 5 with it as without any return;
+   ``benchmarks/bench_sim.py``).
 3. A partner that is no longer in the snapshot (stale, gone) does not hold the encounter.
 4. When avoidance is no longer wanted the encounter is over and its partners are forgotten.
 """
@@ -27,6 +33,9 @@ import numpy as np
 from swarm_ca.core import Snapshot, Traffic
 from swarm_ca.core.safeguards import velocity_enu
 from swarm_ca.io.world import TrackTable
+
+RELEASE_R = 2.0
+"""A partner horizontally within this many of its protected radii holds the encounter."""
 
 PartnerKey = tuple[int, int]
 """``(0, vehicle id)`` or ``(sensor id, track id)`` (rule 1)."""
@@ -65,6 +74,7 @@ def hold_step(
     own_id: int,
     clear_hysteresis_s: float,
     dmax_m: float,
+    r_lat_m: float,
 ) -> tuple[Encounter, bool]:
     """Advance one aircraft's encounter by one tick; returns it and whether avoidance is wanted.
 
@@ -84,6 +94,8 @@ def hold_step(
         The aircraft's vehicle id (a row of ``snapshot.aircraft``).
     clear_hysteresis_s, dmax_m : float
         Rule 2's hysteresis and range.
+    r_lat_m : float
+        The protected radius of partners whose traffic carries none (the parameters' R).
     """
     last = encounter.last_conflict_ns
     known = encounter.partners
@@ -96,21 +108,28 @@ def hold_step(
     if (
         in_conflict
         or recent
-        or partner_closing(snapshot, table, own_id=own_id, partners=known, dmax_m=dmax_m)
+        or partner_holds(
+            snapshot, table, own_id=own_id, partners=known, dmax_m=dmax_m, r_lat_m=r_lat_m
+        )
     ):
         return Encounter(last, known), True
     return Encounter(), False
 
 
-def partner_closing(
+def partner_holds(
     snapshot: Snapshot,
     table: TrackTable,
     *,
     own_id: int,
     partners: frozenset[PartnerKey],
     dmax_m: float,
+    r_lat_m: float,
 ) -> bool:
-    """Whether any partner is inside ``dmax_m`` and closing on ``own_id`` (rules 2, 3)."""
+    """Whether any partner closes on ``own_id`` inside DMAX or is near it (rules 2, 3).
+
+    Near: horizontally within ``RELEASE_R`` times the partner's R (``r_lat_m`` if its traffic
+    carries none).
+    """
     if not partners:
         return False
     ac = snapshot.aircraft
@@ -131,6 +150,9 @@ def partner_closing(
         p, v = _pos_vel(traffic, k)
         d = p - p0
         if float(np.linalg.norm(d)) < dmax_m and float(np.dot(d, v - v0)) < 0.0:
+            return True
+        r = r_lat_m if traffic.r_lat_m is None else float(traffic.r_lat_m[k])
+        if float(np.hypot(d[0], d[1])) < RELEASE_R * r:
             return True
     return False
 
