@@ -20,6 +20,24 @@ def _agent(argv: Sequence[str]) -> int:
 
 
 def _replay(argv: Sequence[str]) -> int:
+    """An agent's tick log, or a ground station's (told apart by the header record)."""
+    from pathlib import Path
+
+    from swarm_ca.gcs.ticklog import is_gcs_log
+
+    if len(argv) == 1 and not argv[0].startswith("-") and Path(argv[0]).is_file():
+        path = Path(argv[0])
+        if is_gcs_log(path):
+            import msgspec
+
+            from swarm_ca.gcs.replay import print_result, replay_gcs
+
+            try:
+                res = replay_gcs(path)
+            except (OSError, ValueError, msgspec.MsgspecError) as exc:
+                print(f"swarm-ca replay: {exc}", file=sys.stderr)
+                return 2
+            return print_result(path, res)
     from swarm_ca.agent.replay import main as replay_main
 
     return replay_main(argv)
@@ -48,7 +66,7 @@ COMMANDS: dict[str, tuple[str, Callable[[Sequence[str]], int]]] = {
     "scenarios": ("fly the thesis's ideal encounters (or a file) and report", _scenarios),
     "agent": ("run one aircraft's avoidance agent (MAVLink + Zenoh)", _agent),
     "gcs": ("run the ground station: commands for every aircraft (centralised)", _gcs),
-    "replay": ("re-run an agent's decisions from its tick log", _replay),
+    "replay": ("re-run an agent's or a ground station's decisions from its tick log", _replay),
     "router": ("run a Zenoh router for the swarm bus", _router),
     "bridge": (
         "publish ADS-B or Remote ID traffic as sensor tracks",

@@ -8,19 +8,18 @@ compares every decision with the recorded one, byte for byte.
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Iterator
-from dataclasses import fields
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any
 
 import msgspec
 
 from swarm_ca.agent.config import AgentConfig
 from swarm_ca.agent.tick import TickDecision, TickInput
+from swarm_ca.io.recordlog import RecordWriter, read_records
+from swarm_ca.io.shell_config import avoidance_table, tracks_table
 
 LOG_VERSION = 1
-_LEN = struct.Struct("<I")
 
 
 class LogHeader(msgspec.Struct, frozen=True, tag="header"):
@@ -45,13 +44,6 @@ _DECODER = msgspec.msgpack.Decoder(Record)
 
 def config_to_mapping(cfg: AgentConfig) -> dict[str, Any]:
     """An agent configuration as the mapping :func:`config_from_mapping` reads back."""
-    p = cfg.avoidance
-    avoidance = {f.name: getattr(p, f.name) for f in fields(p) if f.name != "limits"}
-    avoidance["limits"] = (
-        False if p.limits is None else {f.name: getattr(p.limits, f.name) for f in fields(p.limits)}
-    )
-    if avoidance["prune_radius_m"] is None:
-        avoidance["prune_radius_m"] = False
     out: dict[str, Any] = {
         "vehicle_id": cfg.vehicle_id,
         "fleet": cfg.fleet,
@@ -61,8 +53,8 @@ def config_to_mapping(cfg: AgentConfig) -> dict[str, Any]:
         "max_future_s": cfg.max_future_s,
         "clear_hysteresis_s": cfg.clear_hysteresis_s,
         "gcs": {"follow": cfg.follow_gcs, "takeover_hysteresis_s": cfg.takeover_hysteresis_s},
-        "avoidance": avoidance,
-        "tracks": {f.name: getattr(cfg.tracks, f.name) for f in fields(cfg.tracks)},
+        "avoidance": avoidance_table(cfg.avoidance),
+        "tracks": tracks_table(cfg.tracks),
     }
     if cfg.system_id is not None:
         out["system_id"] = cfg.system_id
@@ -72,41 +64,28 @@ def config_to_mapping(cfg: AgentConfig) -> dict[str, Any]:
 
 
 class TickLogWriter:
-    """Appends records to a log file (flushed every second record batch by the OS)."""
+    """Writes a tick log (``swarm_ca.io.recordlog`` records; the OS flushes the ticks)."""
 
     def __init__(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
         self.path = path
-        self._fh: BinaryIO = path.open("wb")
-
-    def _write(self, record: Record) -> None:
-        data = _ENCODER.encode(record)
-        self._fh.write(_LEN.pack(len(data)))
-        self._fh.write(data)
+        self._out = RecordWriter(path)
 
     def header(self, cfg: AgentConfig, session: int) -> None:
         """Write the header record."""
-        self._write(LogHeader(LOG_VERSION, config_to_mapping(cfg), session))
-        self._fh.flush()
+        self._out.write(
+            _ENCODER.encode(LogHeader(LOG_VERSION, config_to_mapping(cfg), session)), flush=True
+        )
 
     def tick(self, inp: TickInput, decision: TickDecision) -> None:
         """Write one tick."""
-        self._write(LogTick(inp, decision))
+        self._out.write(_ENCODER.encode(LogTick(inp, decision)))
 
     def close(self) -> None:
         """Flush and close."""
-        self._fh.close()
+        self._out.close()
 
 
 def read_log(path: Path) -> Iterator[Record]:
     """The records of a log, in order; a truncated last record (a killed agent) is dropped."""
-    with path.open("rb") as fh:
-        while True:
-            head = fh.read(_LEN.size)
-            if len(head) < _LEN.size:
-                return
-            (n,) = _LEN.unpack(head)
-            data = fh.read(n)
-            if len(data) < n:
-                return
-            yield _DECODER.decode(data)
+    for data in read_records(path):
+        yield _DECODER.decode(data)

@@ -50,6 +50,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--view-port", type=int, help="serve the rerun web viewer on 127.0.0.1:PORT")
     p.add_argument("--save-view", type=Path, help="save the operator's view to a .rrd file")
+    p.add_argument("--log", type=Path, help="write a tick log for `swarm-ca replay`")
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     return p
 
@@ -78,6 +79,8 @@ def build_config(a: argparse.Namespace) -> GcsConfig:
             data[name] = getattr(a, name)
     if a.origin is not None:
         data["origin"] = origin_option(a.origin)
+    if a.log is not None:
+        data["log"] = str(a.log)
     if a.command_ids is not None:
         try:
             data["command_ids"] = [int(v) for v in a.command_ids.split(",") if v.strip()]

@@ -45,11 +45,13 @@ from swarm_ca.io.keys import MAX_ENTITY_ID, validate_name
 from swarm_ca.io.shell_config import (
     ConfigError,
     avoidance_from,
+    avoidance_table,
     bus_from,
     check_timing,
     origin_from,
     read_toml,
     tracks_from,
+    tracks_table,
 )
 from swarm_ca.io.world import Origin, TrackPolicy
 
@@ -59,6 +61,7 @@ __all__ = [
     "HubConfig",
     "ViewConfig",
     "config_from_mapping",
+    "core_mapping",
     "load_config",
 ]
 
@@ -130,6 +133,8 @@ class GcsConfig:
     view: ViewConfig = field(default_factory=ViewConfig)
     avoidance: AvoidanceParams = field(default_factory=AvoidanceParams)
     tracks: TrackPolicy = field(default_factory=TrackPolicy)
+    log: Path | None = None
+    """Tick log for ``swarm-ca replay`` (every tick's inputs and commands); None: none."""
 
     def __post_init__(self) -> None:
         if isinstance(self.gcs_id, bool) or not 1 <= self.gcs_id <= MAX_ENTITY_ID:
@@ -185,6 +190,7 @@ _TOP = {
     "view",
     "avoidance",
     "tracks",
+    "log",
 }
 
 
@@ -253,6 +259,8 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "config") -> G
         kw["avoidance"] = avoidance_from(data.get("avoidance", {}), rate_hz=kw.get("rate_hz", 10.0))
         if "tracks" in data:
             kw["tracks"] = tracks_from(data["tracks"])
+        if "log" in data:
+            kw["log"] = Path(str(data["log"]))
         return GcsConfig(**kw)
     except (ConfigError, TypeError) as exc:
         raise ConfigError(f"{source}: {exc}") from exc
@@ -260,3 +268,26 @@ def config_from_mapping(data: Mapping[str, Any], *, source: str = "config") -> G
 
 load_config = read_toml
 """Read a TOML file as a mapping for :func:`config_from_mapping`."""
+
+
+def core_mapping(cfg: GcsConfig) -> dict[str, Any]:
+    """What the decision core depends on, as the mapping :func:`config_from_mapping` reads back.
+
+    A tick log's header (``swarm_ca.gcs.ticklog``): the bus, MAVLink, view and log settings are
+    the shell's and are left out.
+    """
+    out: dict[str, Any] = {
+        "gcs_id": cfg.gcs_id,
+        "fleet": cfg.fleet,
+        "rate_hz": cfg.rate_hz,
+        "max_age_s": cfg.max_age_s,
+        "max_future_s": cfg.max_future_s,
+        "command_validity_s": cfg.command_validity_s,
+        "clear_hysteresis_s": cfg.clear_hysteresis_s,
+        "command_ids": sorted(cfg.command_ids),
+        "avoidance": avoidance_table(cfg.avoidance),
+        "tracks": tracks_table(cfg.tracks),
+    }
+    if cfg.origin is not None:
+        out["origin"] = [cfg.origin.lat_deg, cfg.origin.lon_deg, cfg.origin.alt_msl_m]
+    return out

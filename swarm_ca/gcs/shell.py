@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Protocol
 
 from swarm_ca.gcs.config import GcsConfig
 from swarm_ca.gcs.tick import BridgedReport, GcsCore, GcsTickInput, GcsTickOutput
+from swarm_ca.gcs.ticklog import GcsTickLogWriter
 from swarm_ca.io.autopilot.commander import LinkCommander
 from swarm_ca.io.bus import Bus, ZenohBus
 from swarm_ca.io.capture import Capture, Outgoing
@@ -84,9 +85,13 @@ class GcsShell:
     """The bridged autopilots' bad messages and the reports not used (DESIGN.md §6)."""
     last: GcsTickOutput | None = None
     adsb: HubAdsb | None = None
+    log: GcsTickLogWriter | None = None
 
     def __post_init__(self) -> None:
         self.core = GcsCore(self.config, session=new_session_nonce())
+        if self.config.log is not None:
+            self.log = GcsTickLogWriter(self.config.log)
+            self.log.header(self.config, self.core.session)
         self.reporter = RejectionReporter(logger=_LOG)
         self.input_reporter = CountsReporter("bridged autopilot inputs", logger=_LOG)
         for category in (Category.STATE, Category.TRACK, Category.INTENT):
@@ -135,6 +140,8 @@ class GcsShell:
             now_ns=self.clock.utc_ns(), samples=self.capture.drain(), bridged=self._bridged()
         )
         out = self.core.tick(inp)
+        if self.log is not None:
+            self.log.tick(inp, out)
         # Commands first: they are what an aircraft in conflict is waiting for.
         for msg in sorted(out.publish, key=lambda m: m.category != "cmd"):
             self._publish(msg)
@@ -166,12 +173,14 @@ class GcsShell:
         self.bus.publish(msg.payload, category=CATEGORY[msg.category], entity_id=msg.entity_id)
 
     async def close(self) -> None:
-        """Hand every bridged aircraft back, stop the hub and the bus."""
+        """Hand every bridged aircraft back, stop the hub and the bus, close the tick log."""
         for commander in self.commanders.values():
             await commander.close()
         if self.hub is not None:
             await self.hub.close()
         await self.bus.close()
+        if self.log is not None:
+            self.log.close()
 
 
 @dataclass(slots=True)

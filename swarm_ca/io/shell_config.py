@@ -20,6 +20,7 @@ import argparse
 import math
 import tomllib
 from collections.abc import Mapping
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -83,6 +84,22 @@ def avoidance_from(table: Mapping[str, Any], *, rate_hz: object) -> AvoidancePar
         return AvoidanceParams.from_mapping(avoidance)
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"avoidance: {exc}") from exc
+
+
+def avoidance_table(p: AvoidanceParams) -> dict[str, Any]:
+    """The ``[avoidance]`` table that :func:`avoidance_from` reads back as ``p``."""
+    table = {f.name: getattr(p, f.name) for f in fields(p) if f.name != "limits"}
+    table["limits"] = (
+        False if p.limits is None else {f.name: getattr(p.limits, f.name) for f in fields(p.limits)}
+    )
+    if table["prune_radius_m"] is None:
+        table["prune_radius_m"] = False
+    return table
+
+
+def tracks_table(t: TrackPolicy) -> dict[str, Any]:
+    """The ``[tracks]`` table that :func:`tracks_from` reads back as ``t``."""
+    return {f.name: getattr(t, f.name) for f in fields(t)}
 
 
 def tracks_from(table: Mapping[str, Any]) -> TrackPolicy:
