@@ -17,9 +17,9 @@ run that was not: off the route, slowed down, or flown the wrong way. Without av
 Without ``route_return`` an aircraft keeps whatever velocity the avoidance left it with (the
 thesis's scenarios, and the classic encounter-model batch: separation measures only). With it,
 each aircraft flies its mission as an agent does: avoidance is wanted while in conflict, for
-``hold_s`` after the last tick in conflict, and after that while the other aircraft of its
-encounter still closes inside DMAX (``swarm_ca.io.encounter``'s hold rule), the velocity held
-meanwhile; then it steers back onto its route (course toward a point ``RETURN_LOOKAHEAD_M``
+``hold_s`` after the last tick in conflict, and after that while another aircraft of its
+encounter still closes inside DMAX or has not drawn away from it (``swarm_ca.io.encounter``'s
+hold rule 2, vectorised), the velocity held meanwhile; then it steers back onto its route (course toward a point ``RETURN_LOOKAHEAD_M``
 ahead on the line, its starting speed and height), the way the simulated vehicle's mission does.
 The route measures mean something only then.
 """
@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from swarm_ca.core import AvoidanceParams, FleetMemory, Snapshot, Traffic, fleet_step
-from swarm_ca.io.encounter import RELEASE_R
+from swarm_ca.io.encounter import RELEASE_LOOKAHEAD_S, RELEASE_R
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -261,7 +261,11 @@ def _partner_holds(
             rel_v = vel[:, j] - vel[:, i]
             near = np.einsum("ij,ij->i", d, d) < dmax_m * dmax_m
             holds = near & (np.einsum("ij,ij->i", d, rel_v) < 0.0)
-            holds |= np.hypot(d[:, 0], d[:, 1]) < release_m
+            rh = np.hypot(d[:, 0], d[:, 1])
+            opening = np.maximum(
+                (d[:, 0] * rel_v[:, 0] + d[:, 1] * rel_v[:, 1]) / np.maximum(rh, 1e-9), 0.0
+            )
+            holds |= rh + RELEASE_LOOKAHEAD_S * opening < release_m
             closing[:, i] |= holds
             closing[:, j] |= holds
     return closing.reshape(-1)

@@ -10,14 +10,17 @@ Rules
 2. Avoidance is wanted while in conflict, for at least ``clear_hysteresis_s`` after the last
    tick in conflict, and after that as long as any partner is still closing inside ``dmax_m``
    (its closest approach is ahead) or is horizontally within ``RELEASE_R`` times its protected
-   radius R (it has not drawn away yet). Meanwhile the setpoint holds the current velocity: the
-   tangent to the protected volume that the avoidance reached. Handing back earlier lets the
-   mission steer straight back into the conflict at shorter range, again and again; and a
-   mission turning back towards its route right beside a partner that has only just stopped
-   closing puts the velocity deep inside that partner's cone at a range where the guidance
-   cannot get it out (``sim.batch`` with its route return: 39 losses of separation in 2000
+   radius R and will still be in ``RELEASE_LOOKAHEAD_S`` at its present range rate (it has
+   not drawn away yet, nor is it drawing away fast). Meanwhile the setpoint holds the current
+   velocity: the tangent to the protected volume that the avoidance reached. Handing back
+   earlier lets the mission steer straight back into the conflict at shorter range, again and
+   again; and a mission turning back towards its route right beside a partner that has only
+   just stopped closing puts the velocity deep inside that partner's cone at a range where the
+   guidance cannot get it out (``sim.batch`` with its route return: 39 losses of separation in 2000
    random encounters without the release range, 5 with it as without any return;
-   ``benchmarks/bench_sim.py``).
+   ``benchmarks/bench_sim.py``). The look-ahead lets aircraft that pass and separate quickly
+   (the demo's three-ship) go back at once, and lowers the batch's route cost with the same 5
+   losses (ARCHITECTURE.md, "The encounter hold rule").
 3. A partner that is no longer in the snapshot (stale, gone) does not hold the encounter.
 4. When avoidance is no longer wanted the encounter is over and its partners are forgotten.
 """
@@ -35,7 +38,9 @@ from swarm_ca.core.safeguards import velocity_enu
 from swarm_ca.io.world import TrackTable
 
 RELEASE_R = 2.0
-"""A partner horizontally within this many of its protected radii holds the encounter."""
+"""A partner horizontally within this many of its protected radii holds the encounter..."""
+RELEASE_LOOKAHEAD_S = 5.0
+"""... unless its range rate takes it beyond them within this time."""
 
 PartnerKey = tuple[int, int]
 """``(0, vehicle id)`` or ``(sensor id, track id)`` (rule 1)."""
@@ -128,7 +133,7 @@ def partner_holds(
     """Whether any partner closes on ``own_id`` inside DMAX or is near it (rules 2, 3).
 
     Near: horizontally within ``RELEASE_R`` times the partner's R (``r_lat_m`` if its traffic
-    carries none).
+    carries none) now and, at the present range rate, in ``RELEASE_LOOKAHEAD_S``.
     """
     if not partners:
         return False
@@ -152,9 +157,18 @@ def partner_holds(
         if float(np.linalg.norm(d)) < dmax_m and float(np.dot(d, v - v0)) < 0.0:
             return True
         r = r_lat_m if traffic.r_lat_m is None else float(traffic.r_lat_m[k])
-        if float(np.hypot(d[0], d[1])) < RELEASE_R * r:
+        if near_and_not_drawing_away(d[0], d[1], v[0] - v0[0], v[1] - v0[1], RELEASE_R * r):
             return True
     return False
+
+
+def near_and_not_drawing_away(
+    dx_m: float, dy_m: float, dvx_mps: float, dvy_mps: float, release_m: float
+) -> bool:
+    """Rule 2's release test on a horizontal relative position and velocity."""
+    rh = np.hypot(dx_m, dy_m)
+    opening = np.maximum((dx_m * dvx_mps + dy_m * dvy_mps) / np.maximum(rh, 1e-9), 0.0)
+    return bool(rh + RELEASE_LOOKAHEAD_S * opening < release_m)
 
 
 def _pos_vel(traffic: Traffic, k: int) -> tuple[np.ndarray, np.ndarray]:

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from sim.batch import _partner_holds, fly_batch, random_two_ship
 from swarm_ca.core import AvoidanceParams, Snapshot, Traffic
-from swarm_ca.io.encounter import RELEASE_R, partner_holds
+from swarm_ca.io.encounter import RELEASE_LOOKAHEAD_S, RELEASE_R, partner_holds
 from swarm_ca.io.world import TrackTable
 
 PARAMS = AvoidanceParams()
@@ -68,7 +68,9 @@ def test_the_vectorised_hold_test_is_the_shells(
     # Away from the rule's boundaries, where the two roundings may differ.
     rel_v = (v1 * math.cos(c1) - v0 * math.cos(c0), v1 * math.sin(c1) - v0 * math.sin(c0))
     assume(abs(x * rel_v[0] + y * rel_v[1]) > 1e-6)
-    assume(abs(math.hypot(x, y) - RELEASE_R * PARAMS.r_lat_m) > 1e-6)
+    rh = math.hypot(x, y)
+    opening = max((x * rel_v[0] + y * rel_v[1]) / max(rh, 1e-9), 0.0)
+    assume(abs(rh + RELEASE_LOOKAHEAD_S * opening - RELEASE_R * PARAMS.r_lat_m) > 1e-6)
     assume(abs(math.sqrt(x * x + y * y + z * z) - PARAMS.dmax_m) > 1e-6)
     batch = _partner_holds(pos, speed, course, fpa, 1, 2, PARAMS.dmax_m, RELEASE_R * PARAMS.r_lat_m)
     snap = Snapshot.of(Traffic.create([1, 2], pos, speed, course))
