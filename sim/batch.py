@@ -19,8 +19,9 @@ thesis's scenarios, and the classic encounter-model batch: separation measures o
 each aircraft flies its mission as an agent does: avoidance is wanted while in conflict, for
 ``hold_s`` after the last tick in conflict, and after that while another aircraft of its
 encounter still closes inside DMAX or has not drawn away from it (``swarm_ca.io.encounter``'s
-hold rule 2, vectorised), the velocity held meanwhile; then it steers back onto its route (course toward a point ``RETURN_LOOKAHEAD_M``
-ahead on the line, its starting speed and height), the way the simulated vehicle's mission does.
+hold rule 2, vectorised), the velocity held meanwhile; then it steers back onto its route
+(course toward a point ``RETURN_LOOKAHEAD_M`` ahead on the line, its starting speed and height),
+the way the simulated vehicle's mission does.
 The route measures mean something only then.
 """
 
