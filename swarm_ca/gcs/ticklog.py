@@ -4,7 +4,8 @@ The same framing as the agent's (``swarm_ca.io.recordlog``): one :class:`GcsLogH
 the decision core depends on, ``swarm_ca.gcs.config.core_mapping``, and the session nonce), then
 one :class:`GcsLogTick` per tick. ``swarm-ca replay LOG`` feeds the recorded inputs to a fresh
 :class:`~swarm_ca.gcs.tick.GcsCore` and compares every tick's commands and messages with the
-recorded ones, byte for byte. At N = 1000 a tick's inputs are about 0.2 MB.
+recorded ones, byte for byte. At N = 1000 a tick's record is about 1.1 MB (2000 input samples
+of about 270 bytes, a command and a message per aircraft) and takes about 1 ms to encode.
 """
 
 from __future__ import annotations
