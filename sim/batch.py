@@ -18,11 +18,13 @@ Without ``route_return`` an aircraft keeps whatever velocity the avoidance left 
 thesis's scenarios, and the classic encounter-model batch: separation measures only). With it,
 each aircraft flies its mission as an agent does: avoidance is wanted while in conflict, for
 ``hold_s`` after the last tick in conflict, and after that while another aircraft of its
-encounter still closes inside DMAX or has not drawn away from it (``swarm_ca.io.encounter``'s
-hold rule 2, vectorised), the velocity held meanwhile; then it steers back onto its route
-(course toward a point ``RETURN_LOOKAHEAD_M`` ahead on the line, its starting speed and height),
-the way the simulated vehicle's mission does.
-The route measures mean something only then.
+encounter still closes inside DMAX (``swarm_ca.io.encounter``'s hold rule 2, vectorised), the
+velocity held meanwhile; then it steers back onto its route (course toward a point
+``RETURN_LOOKAHEAD_M`` ahead on the line, its starting speed and height). The route measures
+mean something only then. This return law is the batch's own, more abrupt than a mission's;
+with it, turning back beside a partner that has only just stopped closing loses separation
+again in encounters that the avoidance alone resolves (``benchmarks/bench_sim.py``; the demo's
+real missions have not shown it, ARCHITECTURE.md "The encounter hold rule").
 """
 
 from __future__ import annotations
@@ -34,7 +36,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from swarm_ca.core import AvoidanceParams, FleetMemory, Snapshot, Traffic, fleet_step
-from swarm_ca.io.encounter import RELEASE_LOOKAHEAD_S, RELEASE_R
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -182,9 +183,7 @@ def fly_batch(
                 in_encounter &= (
                     conflict
                     | (t_s - last_conflict_s < hold_s)
-                    | _partner_holds(
-                        pos, speed, course, fpa, e, a, params.dmax_m, RELEASE_R * params.r_lat_m
-                    )
+                    | _partner_closing(pos, speed, course, fpa, e, a, params.dmax_m)
                 )
                 back = _route_commands(
                     pos, speed, course, fpa, route_start, route_course, route_z, route_speed
@@ -233,7 +232,7 @@ RETURN_FPA_GAIN_PS = 1.0
 RETURN_FPA_RATE_MAX_RADPS = 0.3
 
 
-def _partner_holds(
+def _partner_closing(
     pos: FloatArray,
     speed: FloatArray,
     course: FloatArray,
@@ -241,11 +240,10 @@ def _partner_holds(
     e: int,
     a: int,
     dmax_m: float,
-    release_m: float,
 ) -> BoolArray:
-    """Per aircraft: a partner closes inside DMAX or is within ``release_m`` horizontally.
+    """Per aircraft: another aircraft of its encounter is inside DMAX and closing.
 
-    ``swarm_ca.io.encounter.partner_holds``, vectorised over encounters.
+    ``swarm_ca.io.encounter.partner_closing``, vectorised over encounters.
     """
     vel = np.column_stack(
         (
@@ -261,14 +259,9 @@ def _partner_holds(
             d = p3[:, j] - p3[:, i]
             rel_v = vel[:, j] - vel[:, i]
             near = np.einsum("ij,ij->i", d, d) < dmax_m * dmax_m
-            holds = near & (np.einsum("ij,ij->i", d, rel_v) < 0.0)
-            rh = np.hypot(d[:, 0], d[:, 1])
-            opening = np.maximum(
-                (d[:, 0] * rel_v[:, 0] + d[:, 1] * rel_v[:, 1]) / np.maximum(rh, 1e-9), 0.0
-            )
-            holds |= rh + RELEASE_LOOKAHEAD_S * opening < release_m
-            closing[:, i] |= holds
-            closing[:, j] |= holds
+            both = near & (np.einsum("ij,ij->i", d, rel_v) < 0.0)
+            closing[:, i] |= both
+            closing[:, j] |= both
     return closing.reshape(-1)
 
 

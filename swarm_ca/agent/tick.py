@@ -430,7 +430,6 @@ class AgentCore:
             own_id=cfg.vehicle_id,
             clear_hysteresis_s=cfg.clear_hysteresis_s,
             dmax_m=cfg.avoidance.dmax_m,
-            r_lat_m=cfg.avoidance.r_lat_m,
         )
         return TickDecision(
             now_ns=now,

@@ -250,7 +250,6 @@ class GcsCore:
                     own_id=vid,
                     clear_hysteresis_s=cfg.clear_hysteresis_s,
                     dmax_m=p.dmax_m,
-                    r_lat_m=p.r_lat_m,
                 )
                 self.encounters[vid] = enc
                 over = not want

@@ -9,18 +9,9 @@ Rules
    ``(sensor id, track id)`` for a sensor track (stable keys, not the snapshot's dense ids).
 2. Avoidance is wanted while in conflict, for at least ``clear_hysteresis_s`` after the last
    tick in conflict, and after that as long as any partner is still closing inside ``dmax_m``
-   (its closest approach is ahead) or is horizontally within ``RELEASE_R`` times its protected
-   radius R and will still be in ``RELEASE_LOOKAHEAD_S`` at its present range rate (it has
-   not drawn away yet, nor is it drawing away fast). Meanwhile the setpoint holds the current
-   velocity: the tangent to the protected volume that the avoidance reached. Handing back
-   earlier lets the mission steer straight back into the conflict at shorter range, again and
-   again; and a mission turning back towards its route right beside a partner that has only
-   just stopped closing puts the velocity deep inside that partner's cone at a range where the
-   guidance cannot get it out (``sim.batch`` with its route return: 39 losses of separation in 2000
-   random encounters without the release range, 5 with it as without any return;
-   ``benchmarks/bench_sim.py``). The look-ahead lets aircraft that pass and separate quickly
-   (the demo's three-ship) go back at once, and lowers the batch's route cost with the same 5
-   losses (ARCHITECTURE.md, "The encounter hold rule").
+   (its closest approach is ahead). Meanwhile the setpoint holds the current velocity: the
+   tangent to the protected volume that the avoidance reached. Handing back earlier lets the
+   mission steer straight back into the conflict at shorter range, again and again.
 3. A partner that is no longer in the snapshot (stale, gone) does not hold the encounter.
 4. When avoidance is no longer wanted the encounter is over and its partners are forgotten.
 """
@@ -36,11 +27,6 @@ import numpy as np
 from swarm_ca.core import Snapshot, Traffic
 from swarm_ca.core.safeguards import velocity_enu
 from swarm_ca.io.world import TrackTable
-
-RELEASE_R = 2.0
-"""A partner horizontally within this many of its protected radii holds the encounter..."""
-RELEASE_LOOKAHEAD_S = 5.0
-"""... unless its range rate takes it beyond them within this time."""
 
 PartnerKey = tuple[int, int]
 """``(0, vehicle id)`` or ``(sensor id, track id)`` (rule 1)."""
@@ -79,7 +65,6 @@ def hold_step(
     own_id: int,
     clear_hysteresis_s: float,
     dmax_m: float,
-    r_lat_m: float,
 ) -> tuple[Encounter, bool]:
     """Advance one aircraft's encounter by one tick; returns it and whether avoidance is wanted.
 
@@ -99,8 +84,6 @@ def hold_step(
         The aircraft's vehicle id (a row of ``snapshot.aircraft``).
     clear_hysteresis_s, dmax_m : float
         Rule 2's hysteresis and range.
-    r_lat_m : float
-        The protected radius of partners whose traffic carries none (the parameters' R).
     """
     last = encounter.last_conflict_ns
     known = encounter.partners
@@ -113,28 +96,21 @@ def hold_step(
     if (
         in_conflict
         or recent
-        or partner_holds(
-            snapshot, table, own_id=own_id, partners=known, dmax_m=dmax_m, r_lat_m=r_lat_m
-        )
+        or partner_closing(snapshot, table, own_id=own_id, partners=known, dmax_m=dmax_m)
     ):
         return Encounter(last, known), True
     return Encounter(), False
 
 
-def partner_holds(
+def partner_closing(
     snapshot: Snapshot,
     table: TrackTable,
     *,
     own_id: int,
     partners: frozenset[PartnerKey],
     dmax_m: float,
-    r_lat_m: float,
 ) -> bool:
-    """Whether any partner closes on ``own_id`` inside DMAX or is near it (rules 2, 3).
-
-    Near: horizontally within ``RELEASE_R`` times the partner's R (``r_lat_m`` if its traffic
-    carries none) now and, at the present range rate, in ``RELEASE_LOOKAHEAD_S``.
-    """
+    """Whether any partner is inside ``dmax_m`` and closing on ``own_id`` (rules 2, 3)."""
     if not partners:
         return False
     ac = snapshot.aircraft
@@ -156,19 +132,7 @@ def partner_holds(
         d = p - p0
         if float(np.linalg.norm(d)) < dmax_m and float(np.dot(d, v - v0)) < 0.0:
             return True
-        r = r_lat_m if traffic.r_lat_m is None else float(traffic.r_lat_m[k])
-        if near_and_not_drawing_away(d[0], d[1], v[0] - v0[0], v[1] - v0[1], RELEASE_R * r):
-            return True
     return False
-
-
-def near_and_not_drawing_away(
-    dx_m: float, dy_m: float, dvx_mps: float, dvy_mps: float, release_m: float
-) -> bool:
-    """Rule 2's release test on a horizontal relative position and velocity."""
-    rh = np.hypot(dx_m, dy_m)
-    opening = np.maximum((dx_m * dvx_mps + dy_m * dvy_mps) / np.maximum(rh, 1e-9), 0.0)
-    return bool(rh + RELEASE_LOOKAHEAD_S * opening < release_m)
 
 
 def _pos_vel(traffic: Traffic, k: int) -> tuple[np.ndarray, np.ndarray]:

@@ -45,11 +45,7 @@ def test_ideal_head_on_and_three_ship_keep_separation_through_the_stack(tmp_path
     assert "Separation kept in every pair: yes" in table
     for (a, b), (_, min_r, t_cpa, _) in pairs.items():
         assert min_r > 25.0, (a, b, min_r)
-        # The legs put every encounter about 20 s into the trial. A pair of the three-ship can
-        # stay far apart (the other two hold their avoidance while they separate, its third
-        # aircraft passes both at 150 m and more): its closest approach is then no encounter.
-        if min_r < 100.0:
-            assert 15.0 < t_cpa < 30.0, (a, b, t_cpa)
+        assert 15.0 < t_cpa < 30.0, (a, b, t_cpa)
     conflict_ticks = {}
     for vid in range(1, 6):
         res = replay(tmp_path / "logs" / f"agent-{vid}.tlog")

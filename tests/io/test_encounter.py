@@ -4,14 +4,11 @@ from __future__ import annotations
 
 import math
 
-import pytest
-
 from swarm_ca.core import Snapshot, Traffic
-from swarm_ca.io.encounter import RELEASE_R, Encounter, hold_step
+from swarm_ca.io.encounter import Encounter, hold_step
 from swarm_ca.io.world import TrackTable
 
 S = 1_000_000_000
-R = 30.0
 
 
 def _step(
@@ -32,7 +29,6 @@ def _step(
         own_id=1,
         clear_hysteresis_s=3.0,
         dmax_m=400.0,
-        r_lat_m=R,
     )
 
 
@@ -60,30 +56,23 @@ def test_avoidance_is_held_for_the_hysteresis_then_while_the_partner_closes() ->
     assert not enc.active
 
 
-@pytest.mark.parametrize(
-    ("dx_m", "partner_speed_mps", "held"),
-    [
-        (50.0, 15.5, True),  # near, drawing away at 0.5 m/s: in 5 s still within 2 R
-        (RELEASE_R * R - 1.0, 16.0, False),  # near, but beyond 2 R within the look-ahead
-        (50.0, 25.0, False),  # near, drawing away fast: released at once
-        (RELEASE_R * R + 1.0, 15.0, False),  # beyond 2 R, not closing
-    ],
-)
-def test_a_partner_that_stopped_closing_close_by_still_holds_the_encounter(
-    dx_m: float, partner_speed_mps: float, held: bool
-) -> None:
-    # The partner ahead on the own course, as fast or faster: not closing.
-    enc, _ = _step(Encounter(), 0.0, _pair(dx_m, 0.0), in_conflict=True)
-    _, want = _step(enc, 4.0, _pair(dx_m, 0.0, partner_speed_mps), in_conflict=False)
-    assert want is held
+def test_a_partner_that_stopped_closing_releases_the_encounter_after_the_hysteresis() -> None:
+    # The partner ahead on the own course and faster: drawing away, however near.
+    enc, _ = _step(Encounter(), 0.0, _pair(40.0, 0.0), in_conflict=True)
+    _, want = _step(enc, 2.0, _pair(40.0, 0.0, 16.0), in_conflict=False)
+    assert want  # within the hysteresis
+    _, want = _step(enc, 4.0, _pair(40.0, 0.0, 16.0), in_conflict=False)
+    assert not want
 
 
-def test_a_track_is_held_within_release_r_of_its_own_widened_radius() -> None:
+def test_a_closing_track_partner_holds_the_encounter() -> None:
     own = Traffic.create([1], [[0.0, 0.0, 0.0]], [15.0], [0.0])
-    wide_r = 100.0  # an ADS-B track's widened R
-    track = Traffic.create([1], [[150.0, 0.0, 0.0]], [16.0], [0.0], r_lat_m=[wide_r])
+    track = Traffic.create([1], [[150.0, 0.0, 0.0]], [10.0], [math.pi], r_lat_m=[100.0])
     snap = Snapshot(own, track)
     table = TrackTable((7,), (70,), 0)
     enc, _ = _step(Encounter(), 0.0, snap, in_conflict=True, table=table)
     _, want = _step(enc, 4.0, snap, in_conflict=False, table=table)
-    assert want  # 150 m (+5 m in 5 s) < 2 x 100 m, although beyond 2 x the default 30 m
+    assert want
+    gone = Snapshot(own, Traffic.empty())  # rule 3: a partner no longer in the snapshot
+    _, want = _step(enc, 4.0, gone, in_conflict=False, table=TrackTable((), (), 0))
+    assert not want

@@ -5,13 +5,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from sim.batch import _partner_holds, fly_batch, random_two_ship
+from sim.batch import _partner_closing, fly_batch, random_two_ship
 from swarm_ca.core import AvoidanceParams, Snapshot, Traffic
-from swarm_ca.io.encounter import RELEASE_LOOKAHEAD_S, RELEASE_R, partner_holds
+from swarm_ca.io.encounter import partner_closing
 from swarm_ca.io.world import TrackTable
 
 PARAMS = AvoidanceParams()
@@ -30,24 +29,16 @@ def test_avoidance_keeps_separation_and_the_return_gives_back_route_coverage() -
     enc = random_two_ship(200, seed=3)
     kept = fly_batch(enc, duration_s=60.0, params=PARAMS)
     back = fly_batch(enc, duration_s=60.0, params=PARAMS, route_return=True)
-    for r in (kept, back):
-        assert r.separation_lost.sum() <= 2
-        assert not r.near_collision.any()
+    assert kept.separation_lost.sum() <= 2
+    # The batch's abrupt return law loses separation in a few more encounters (bench_sim counts
+    # them), never a near collision.
+    assert not kept.near_collision.any()
+    assert not back.near_collision.any()
     avoided = kept.avoid_steps > 0
     assert avoided.sum() > 50
-    # Returning costs no separation and gives back most of the route coverage lost.
+    # Returning gives back most of the route coverage lost.
     assert back.coverage_lost[avoided].mean() < 0.6 * kept.coverage_lost[avoided].mean()
     assert np.median(back.max_deviation_m[avoided]) < np.median(kept.max_deviation_m[avoided])
-
-
-@pytest.mark.slow
-def test_the_batch_flies_the_encounter_hold_rule_of_the_shells() -> None:
-    # Near a partner that stops closing the encounter is held (swarm_ca.io.encounter): with the
-    # return and the hold, the batch loses separation no more often than without the return.
-    enc = random_two_ship(1000, seed=1000)
-    kept = fly_batch(enc, duration_s=60.0, params=PARAMS)
-    back = fly_batch(enc, duration_s=60.0, params=PARAMS, route_return=True)
-    assert back.separation_lost.sum() <= kept.separation_lost.sum() + 1
 
 
 @settings(max_examples=200, deadline=None)
@@ -68,20 +59,12 @@ def test_the_vectorised_hold_test_is_the_shells(
     # Away from the rule's boundaries, where the two roundings may differ.
     rel_v = (v1 * math.cos(c1) - v0 * math.cos(c0), v1 * math.sin(c1) - v0 * math.sin(c0))
     assume(abs(x * rel_v[0] + y * rel_v[1]) > 1e-6)
-    rh = math.hypot(x, y)
-    opening = max((x * rel_v[0] + y * rel_v[1]) / max(rh, 1e-9), 0.0)
-    assume(abs(rh + RELEASE_LOOKAHEAD_S * opening - RELEASE_R * PARAMS.r_lat_m) > 1e-6)
     assume(abs(math.sqrt(x * x + y * y + z * z) - PARAMS.dmax_m) > 1e-6)
-    batch = _partner_holds(pos, speed, course, fpa, 1, 2, PARAMS.dmax_m, RELEASE_R * PARAMS.r_lat_m)
+    batch = _partner_closing(pos, speed, course, fpa, 1, 2, PARAMS.dmax_m)
     snap = Snapshot.of(Traffic.create([1, 2], pos, speed, course))
     table = TrackTable((), (), 0)
     for own, other in ((1, 2), (2, 1)):
-        shell = partner_holds(
-            snap,
-            table,
-            own_id=own,
-            partners=frozenset({(0, other)}),
-            dmax_m=PARAMS.dmax_m,
-            r_lat_m=PARAMS.r_lat_m,
+        shell = partner_closing(
+            snap, table, own_id=own, partners=frozenset({(0, other)}), dmax_m=PARAMS.dmax_m
         )
         assert bool(batch[own - 1]) == shell
