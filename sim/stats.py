@@ -34,8 +34,8 @@ from numpy.typing import NDArray
 
 BoolArray = NDArray[np.bool_]
 
-Z_95 = 1.959963984540054
-"""The standard normal quantile of 0.975."""
+Z_95 = NormalDist().inv_cdf(0.975)
+"""The standard normal quantile of 0.975 (1.96)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,7 +97,7 @@ def risk_ratio(
         return Estimate(math.nan, math.nan, math.nan)
     value = counts.with_avoidance / counts.without
     if counts.with_avoidance == 0:
-        z = _quantile_normal(1.0 - (1.0 - level) / 2.0)
+        z = NormalDist().inv_cdf(1.0 - (1.0 - level) / 2.0)
         upper = wilson(0, counts.n, z=z).high / (counts.without / counts.n)
         return Estimate(0.0, 0.0, upper)
     cells = np.array([counts.resolved, counts.unresolved, counts.induced, counts.neither])
@@ -120,8 +120,3 @@ def wilson(k: int, n: int, *, z: float = Z_95) -> Estimate:
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4 * n * n)) / denom
     return Estimate(p, max(centre - half, 0.0), min(centre + half, 1.0))
-
-
-def _quantile_normal(p: float) -> float:
-    """The standard normal quantile (``statistics.NormalDist``)."""
-    return NormalDist().inv_cdf(p)

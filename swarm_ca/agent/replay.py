@@ -58,8 +58,9 @@ def main(argv: Sequence[str]) -> int:
     """Run the command; exit status 0 when every decision is reproduced."""
     ap = argparse.ArgumentParser(
         prog="swarm-ca replay",
-        description="Re-run an agent's decisions from its tick log (the agent's `log` option) "
-        "and check that every one is reproduced bit for bit.",
+        description="Re-run an agent's decisions from its tick log (the agent's `log` option), "
+        "or a ground station's ticks from its (`swarm-ca gcs --log`), and check that every one "
+        "is reproduced bit for bit.",
     )
     ap.add_argument("log", type=Path)
     a = ap.parse_args(list(argv))

@@ -17,7 +17,7 @@ import msgspec
 from swarm_ca.agent.config import AgentConfig
 from swarm_ca.agent.tick import TickDecision, TickInput
 from swarm_ca.io.recordlog import RecordWriter, read_records
-from swarm_ca.io.shell_config import avoidance_table, tracks_table
+from swarm_ca.io.shell_config import avoidance_table, origin_list, tracks_table
 
 LOG_VERSION = 1
 
@@ -59,7 +59,7 @@ def config_to_mapping(cfg: AgentConfig) -> dict[str, Any]:
     if cfg.system_id is not None:
         out["system_id"] = cfg.system_id
     if cfg.origin is not None:
-        out["origin"] = [cfg.origin.lat_deg, cfg.origin.lon_deg, cfg.origin.alt_msl_m]
+        out["origin"] = origin_list(cfg.origin)
     return out
 
 

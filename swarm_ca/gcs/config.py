@@ -49,6 +49,7 @@ from swarm_ca.io.shell_config import (
     bus_from,
     check_timing,
     origin_from,
+    origin_list,
     read_toml,
     tracks_from,
     tracks_table,
@@ -289,5 +290,5 @@ def core_mapping(cfg: GcsConfig) -> dict[str, Any]:
         "tracks": tracks_table(cfg.tracks),
     }
     if cfg.origin is not None:
-        out["origin"] = [cfg.origin.lat_deg, cfg.origin.lon_deg, cfg.origin.alt_msl_m]
+        out["origin"] = origin_list(cfg.origin)
     return out

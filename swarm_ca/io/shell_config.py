@@ -62,6 +62,11 @@ def origin_from(value: object) -> Origin:
         raise ConfigError(f"origin: {exc}") from exc
 
 
+def origin_list(origin: Origin) -> list[float]:
+    """The ``origin`` value that :func:`origin_from` reads back as ``origin``."""
+    return [origin.lat_deg, origin.lon_deg, origin.alt_msl_m]
+
+
 def bus_from(table: Mapping[str, Any]) -> BusConfig:
     """The ``[zenoh]`` table (rule 1)."""
     zen = dict(table)

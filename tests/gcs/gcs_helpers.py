@@ -18,7 +18,7 @@ import numpy as np
 from swarm_ca.agent.config import AgentConfig
 from swarm_ca.agent.tick import AgentCore, OwnReport, TickDecision, TickInput
 from swarm_ca.gcs.config import GcsConfig
-from swarm_ca.gcs.tick import GcsCore, GcsTickInput, GcsTickOutput
+from swarm_ca.gcs.tick import BridgedReport, GcsCore, GcsTickInput, GcsTickOutput
 from swarm_ca.io.bus_config import BusConfig
 from swarm_ca.io.capture import Outgoing, Sample
 from swarm_ca.io.keys import Category, data_key
@@ -83,6 +83,39 @@ class Aircraft:
             vel_ned_mps=(float(v[1]), float(v[0]), float(-v[2])),
             stamp_ns=now_ns(t_s),
             mode="AUTO",
+        )
+
+    def state(self, encoder: Encoder, t_s: float) -> VehicleState:
+        """Its report as the ``VehicleState`` its agent publishes, stamped by ``encoder``."""
+        r = self.report(t_s)
+        return encoder.stamp(
+            VehicleState(
+                vehicle_id=self.vehicle_id,
+                lat_deg=r.lat_deg,
+                lon_deg=r.lon_deg,
+                alt_msl_m=r.alt_msl_m,
+                vel_ned_mps=r.vel_ned_mps,
+                stamp_ns=r.stamp_ns,
+                mode=r.mode,
+            )
+        )
+
+    def state_sample(self, encoder: Encoder, t_s: float) -> Sample:
+        """That state as the bus sample a ground station receives at ``t_s``."""
+        key = data_key(FLEET, Category.STATE, self.vehicle_id)
+        return Sample(key, msgspec.msgpack.encode(self.state(encoder, t_s)), now_ns(t_s))
+
+    def bridged(self, t_s: float) -> BridgedReport:
+        """Its report as the ground station's MAVLink link hands it over (a bridged aircraft)."""
+        r = self.report(t_s)
+        return BridgedReport(
+            vehicle_id=self.vehicle_id,
+            lat_deg=r.lat_deg,
+            lon_deg=r.lon_deg,
+            alt_msl_m=r.alt_msl_m,
+            vel_ned_mps=r.vel_ned_mps,
+            stamp_ns=r.stamp_ns,
+            mode=r.mode,
         )
 
 
@@ -151,20 +184,7 @@ class Trial:
             enc = self._encoders.setdefault(
                 a.vehicle_id, Encoder(sender_id=a.vehicle_id, session=1000 + a.vehicle_id)
             )
-            r = a.report(t_s)
-            msg = enc.stamp(
-                VehicleState(
-                    vehicle_id=a.vehicle_id,
-                    lat_deg=r.lat_deg,
-                    lon_deg=r.lon_deg,
-                    alt_msl_m=r.alt_msl_m,
-                    vel_ned_mps=r.vel_ned_mps,
-                    stamp_ns=r.stamp_ns,
-                    mode=r.mode,
-                )
-            )
-            key = data_key(FLEET, Category.STATE, a.vehicle_id)
-            out.append(Sample(key, msgspec.msgpack.encode(msg), now_ns(t_s)))
+            out.append(a.state_sample(enc, t_s))
         return out
 
     def step(self) -> None:

@@ -6,17 +6,16 @@ from pathlib import Path
 
 import msgspec
 import pytest
-from gcs_helpers import DT_S, Aircraft, gcs_config, now_ns, three_ship
+from gcs_helpers import DT_S, FLEET, Aircraft, gcs_config, now_ns, three_ship
 
 from swarm_ca.cli import main as cli_main
 from swarm_ca.gcs.replay import replay_gcs
 from swarm_ca.gcs.shell import GcsShell
-from swarm_ca.gcs.tick import BridgedReport, GcsCore, GcsTickInput
+from swarm_ca.gcs.tick import GcsCore, GcsTickInput
 from swarm_ca.gcs.ticklog import GcsLogTick, GcsTickLogWriter, is_gcs_log, read_gcs_log
 from swarm_ca.io.bus import InMemoryNetwork
-from swarm_ca.io.capture import Sample
 from swarm_ca.io.keys import Category, data_key
-from swarm_ca.io.messages import Encoder, VehicleState
+from swarm_ca.io.messages import Encoder
 from swarm_ca.io.recordlog import RecordWriter
 
 
@@ -29,34 +28,8 @@ def _fly(path: Path, ticks: int = 300) -> GcsCore:
     encoders = {a.vehicle_id: Encoder(sender_id=a.vehicle_id, session=a.vehicle_id) for a in fleet}
     for k in range(ticks):
         t = k * DT_S
-        samples, bridged = [], []
-        for a in fleet:
-            r = a.report(t)
-            if a.vehicle_id == 3:
-                bridged.append(
-                    BridgedReport(
-                        vehicle_id=3,
-                        lat_deg=r.lat_deg,
-                        lon_deg=r.lon_deg,
-                        alt_msl_m=r.alt_msl_m,
-                        vel_ned_mps=r.vel_ned_mps,
-                        stamp_ns=r.stamp_ns,
-                        mode="AUTO",
-                    )
-                )
-                continue
-            msg = encoders[a.vehicle_id].stamp(
-                VehicleState(
-                    vehicle_id=a.vehicle_id,
-                    lat_deg=r.lat_deg,
-                    lon_deg=r.lon_deg,
-                    alt_msl_m=r.alt_msl_m,
-                    vel_ned_mps=r.vel_ned_mps,
-                    stamp_ns=r.stamp_ns,
-                )
-            )
-            key = data_key("test", Category.STATE, a.vehicle_id)
-            samples.append(Sample(key, msgspec.msgpack.encode(msg), now_ns(t)))
+        samples = [a.state_sample(encoders[a.vehicle_id], t) for a in fleet if a.vehicle_id != 3]
+        bridged = [a.bridged(t) for a in fleet if a.vehicle_id == 3]
         inp = GcsTickInput(now_ns=now_ns(t), samples=samples, bridged=bridged)
         log.tick(inp, core.tick(inp))
         for a in fleet:
@@ -122,24 +95,14 @@ async def test_the_shell_writes_a_log_when_configured(tmp_path: Path) -> None:
     clock = _Clock()
     net = InMemoryNetwork(clock_ns=clock.utc_ns)
     path = tmp_path / "logs" / "gcs.tlog"
-    shell = GcsShell(gcs_config(log=path), net.bus(fleet="test"), clock=clock)
+    shell = GcsShell(gcs_config(log=path), net.bus(fleet=FLEET), clock=clock)
     fleet = three_ship()
     encoders = {a.vehicle_id: Encoder(sender_id=a.vehicle_id, session=a.vehicle_id) for a in fleet}
     for k in range(300):
         clock.t_s = t = k * DT_S
         for a in fleet:
-            r = a.report(t)
-            msg = encoders[a.vehicle_id].stamp(
-                VehicleState(
-                    vehicle_id=a.vehicle_id,
-                    lat_deg=r.lat_deg,
-                    lon_deg=r.lon_deg,
-                    alt_msl_m=r.alt_msl_m,
-                    vel_ned_mps=r.vel_ned_mps,
-                    stamp_ns=r.stamp_ns,
-                )
-            )
-            net.inject(data_key("test", Category.STATE, a.vehicle_id), msgspec.msgpack.encode(msg))
+            state = a.state(encoders[a.vehicle_id], t)
+            net.inject(data_key(FLEET, Category.STATE, a.vehicle_id), msgspec.msgpack.encode(state))
             a.pos_enu_m = a.pos_enu_m + a.vel_enu_mps * DT_S
         shell.step()
     await shell.close()

@@ -25,30 +25,16 @@ from hypothesis import strategies as st
 
 from swarm_ca.agent.tick import AgentCore, TickInput
 from swarm_ca.gcs.config import ConfigError, GcsConfig
-from swarm_ca.gcs.tick import BridgedReport, GcsCore, GcsTickInput
+from swarm_ca.gcs.tick import GcsCore, GcsTickInput
 from swarm_ca.io.capture import Sample
 from swarm_ca.io.keys import Category, data_key
 from swarm_ca.io.messages import Command, Encoder, Reason, Track, TrackReport, VehicleState, decode
 
 
 def _state_samples(fleet: list[Aircraft], t_s: float) -> list[Sample]:
-    samples = []
-    for a in fleet:
-        r = a.report(t_s)
-        msg = Encoder(sender_id=a.vehicle_id, session=a.vehicle_id).stamp(
-            VehicleState(
-                vehicle_id=a.vehicle_id,
-                lat_deg=r.lat_deg,
-                lon_deg=r.lon_deg,
-                alt_msl_m=r.alt_msl_m,
-                vel_ned_mps=r.vel_ned_mps,
-                stamp_ns=r.stamp_ns,
-                mode="AUTO",
-            )
-        )
-        key = data_key(FLEET, Category.STATE, a.vehicle_id)
-        samples.append(Sample(key, msgspec.msgpack.encode(msg), now_ns(t_s)))
-    return samples
+    return [
+        a.state_sample(Encoder(sender_id=a.vehicle_id, session=a.vehicle_id), t_s) for a in fleet
+    ]
 
 
 # ------------------------------------------------------------------ centralised == decentralised
@@ -229,16 +215,7 @@ def test_a_bridged_aircraft_is_published_and_commanded_with_the_hold_rule() -> N
     wants = []
     for k in range(400):
         t = k * DT_S
-        r = a.report(t)
-        bridged = BridgedReport(
-            vehicle_id=1,
-            lat_deg=r.lat_deg,
-            lon_deg=r.lon_deg,
-            alt_msl_m=r.alt_msl_m,
-            vel_ned_mps=r.vel_ned_mps,
-            stamp_ns=r.stamp_ns,
-            mode="AUTO",
-        )
+        bridged = a.bridged(t)
         out = core.tick(
             GcsTickInput(now_ns=now_ns(t), samples=_state_samples([b], t), bridged=[bridged])
         )
@@ -263,15 +240,7 @@ def test_a_bridged_aircraft_is_published_and_commanded_with_the_hold_rule() -> N
 def test_a_stale_bridged_report_is_not_used() -> None:
     a = head_on(600.0)[0]
     core = GcsCore(gcs_config(max_age_s=1.0), session=900)
-    r = a.report(0.0)
-    old = BridgedReport(
-        vehicle_id=1,
-        lat_deg=r.lat_deg,
-        lon_deg=r.lon_deg,
-        alt_msl_m=r.alt_msl_m,
-        vel_ned_mps=r.vel_ned_mps,
-        stamp_ns=r.stamp_ns,
-    )
+    old = a.bridged(0.0)
     out = core.tick(GcsTickInput(now_ns=now_ns(5.0), samples=[], bridged=[old]))
     assert out.commands == {}
     assert not out.publish
@@ -280,25 +249,18 @@ def test_a_stale_bridged_report_is_not_used() -> None:
 def test_a_bridged_report_the_bus_would_reject_is_counted_and_not_used() -> None:
     a = head_on(600.0)[0]
     core = GcsCore(gcs_config(), session=900)
-    r = a.report(0.0)
-    good = BridgedReport(
-        vehicle_id=1,
-        lat_deg=r.lat_deg,
-        lon_deg=r.lon_deg,
-        alt_msl_m=r.alt_msl_m,
-        vel_ned_mps=r.vel_ned_mps,
-        stamp_ns=r.stamp_ns,
-    )
+    good = a.bridged(0.0)
     fast = msgspec.structs.replace(good, vel_ned_mps=(300.0, 0.0, 0.0))
     outs = [
-        core.tick(GcsTickInput(now_ns=r.stamp_ns + k, samples=[], bridged=[fast])) for k in range(3)
+        core.tick(GcsTickInput(now_ns=good.stamp_ns + k, samples=[], bridged=[fast]))
+        for k in range(3)
     ]
     assert all(o.commands == {} and not o.publish for o in outs)
     assert core.bridged_rejected == {"range": 3}
     events = [e for o in outs for e in o.events]
     assert len(events) == 1
     assert "bridged vehicle 1: report rejected (range" in events[0]
-    back = core.tick(GcsTickInput(now_ns=r.stamp_ns + 3, samples=[], bridged=[good]))
+    back = core.tick(GcsTickInput(now_ns=good.stamp_ns + 3, samples=[], bridged=[good]))
     assert "bridged vehicle 1: reports valid again" in back.events
     assert [m.entity_id for m in back.publish if m.category == "state"] == [1]
 
