@@ -142,5 +142,8 @@ async def _slow_link(delay_s: float, loss: float) -> None:
         assert start <= t_end + slack  # none after the conflict ended (one may be in flight)
     lat = link.latency()  # every written setpoint has its latency, plus the initial one
     assert lat.count == len({vx for _, vx in sp_writes}) + 1
-    # To the end of the write: at most its own write plus one command write before it.
-    assert lat.percentile(99) <= 2 * delay_s + slack
+    # To the end of the write: at most its own write plus one command write before it, as the
+    # transport timed them (a loaded machine's sleep overruns the nominal delay_s). A queue
+    # would lag by a write per decision it kept: over 20 decisions, more than a second.
+    write_s = max(end - start for start, end, _ in transport.writes)
+    assert lat.percentile(99) <= 2 * write_s + 2 * slack, (lat.percentile(99), write_s)
