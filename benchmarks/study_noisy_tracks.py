@@ -12,8 +12,9 @@ Prints figures; nothing here asserts anything.
 3. The Monte-Carlo batch of ``benchmarks/bench_sim.py`` (random two-ship encounters).
 
 Configurations: ``before`` is the production layer without the safeguards (escape rule, latch
-hold, path speed rule: ``swarm_ca.core.fleet`` rules 8-10); ``after`` is today's defaults; the
-others switch one safeguard on or off, or change the track policy's k.
+hold, path speed rule: ``swarm_ca.core.fleet`` rules 8-10) and without the clear margin (rule
+11); ``after`` is today's defaults; the others switch one of them on or off, or change the track
+policy's k.
 
     python benchmarks/study_noisy_tracks.py                    # everything, 40 seeds, 10 000 MC
     python benchmarks/study_noisy_tracks.py --seeds 100 --encounters 2000 --no-scenarios
@@ -40,7 +41,9 @@ from swarm_ca.core import AvoidanceParams
 SENSORS = {"perfect": IDEAL, "latency only": LATE_ONLY, "realistic": REALISTIC}
 
 AFTER = AvoidanceParams()
-BEFORE = replace(AFTER, escape_rule=False, latch_hold_margin=None, path_speed_rule=False)
+BEFORE = replace(
+    AFTER, escape_rule=False, latch_hold_margin=None, path_speed_rule=False, clear_margin=None
+)
 CONFIGS: dict[str, tuple[AvoidanceParams, float]] = {
     "before": (BEFORE, 2.0),
     "before + escape": (replace(BEFORE, escape_rule=True), 2.0),
@@ -49,6 +52,7 @@ CONFIGS: dict[str, tuple[AvoidanceParams, float]] = {
     "after - escape": (replace(AFTER, escape_rule=False), 2.0),
     "after - hold": (replace(AFTER, latch_hold_margin=None), 2.0),
     "after - path speed": (replace(AFTER, path_speed_rule=False), 2.0),
+    "after - margin": (replace(AFTER, clear_margin=None), 2.0),
     "after": (AFTER, 2.0),
     "after k2.45": (AFTER, 2.45),
     "before k2.45": (BEFORE, 2.45),
@@ -157,7 +161,8 @@ def main() -> int:
         "# Production layer against noisy, late tracks\n\n"
         f"after = AvoidanceParams(): escape_rule={AFTER.escape_rule}, "
         f"escape_fpa_rad={AFTER.escape_fpa_rad}, latch_hold_margin={AFTER.latch_hold_margin}, "
-        f"path_speed_rule={AFTER.path_speed_rule}; before = the same without them"
+        f"path_speed_rule={AFTER.path_speed_rule}, clear_margin={AFTER.clear_margin}; "
+        "before = the same without them"
     )
     if not a.no_closed_loop:
         closed_loop_table(a.seeds, configs)

@@ -51,7 +51,18 @@ algorithm):
     head-on at 58 m with R = 40 m). Slowing stays allowed when the intruder's path misses the
     own position (letting a crossing intruder pass ahead).
 
-Rules 8-10 need no memory beyond the flags: the ground station and the agents reproduce them
+11. Clear margin (``clear_margin``). An own-ship that comes with a latched bound or sense (it
+    is in an encounter) evaluates its intruders' protected volumes grown by (1 + margin), R and
+    VO alike, before rules 1-10; rule 9 still measures with R. Its conflict starts at the
+    volume and ends only clear of the grown one. The thesis ends it at the cone's edge, so the
+    velocity then held passes exactly R away: every tick of delay, every manoeuvre of a
+    neighbour and every sample of noise takes that from the miss distance, and the conflict
+    flickers on the edge. Measured: the production thesis scenarios miss by 37-38 m instead
+    of 30-31 m; in the Monte-Carlo batch of ``bench_sim.py`` the return to the route after the
+    hold rule no longer turns avoided encounters into losses of separation (README
+    "Benchmarks" for the figures and the price in route deviation).
+
+Rules 8-11 need no memory beyond the flags: the ground station and the agents reproduce them
 from the same snapshot and the flags published in ``Intent``.
 
 Degenerate inputs have finite answers: an own-ship slower than ``min_speed_mps`` is evaluated
@@ -475,6 +486,17 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
         course_rate = np.where(static, 0.0, course_rate)
         fpa_rate = np.where(static, 0.0, fpa_rate)
     pos = np.concatenate((ac.pos_enu_m, tr.pos_enu_m))[combined]
+    r_lat = volume("r_lat_m", params.r_lat_m)
+    vo = volume("vo_m", params.vo_m)
+    base_r_lat = r_lat
+    if params.clear_margin is not None:
+        # Rule 11: an own-ship with latched choices is in an encounter; it leaves conflict only
+        # clear of the grown volumes.
+        engaged = (flags[:, 3] != 0) | (flags[:, 4] != 0) | (flags[:, 5] != 0)
+        if engaged.any():
+            grow = np.where(engaged[seg], 1.0 + params.clear_margin, 1.0)
+            r_lat = r_lat * grow
+            vo = vo * grow
     kin = PairKinematics(
         own_x_m=ac.pos_enu_m[row, 0],
         own_y_m=ac.pos_enu_m[row, 1],
@@ -492,8 +514,8 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
         fpa_rad=fpa,
         course_rate_radps=course_rate,
         fpa_rate_radps=fpa_rate,
-        r_lat_m=volume("r_lat_m", params.r_lat_m),
-        vo_m=volume("vo_m", params.vo_m),
+        r_lat_m=r_lat,
+        vo_m=vo,
     )
     own_flags = OwnFlags(*flags[:, :5].T.copy())
     d = decide(kin, seg, n_own, own_flags, CORRECTED, _guidance(params))
@@ -524,6 +546,7 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
         inside_dmax,
         flags,
         params,
+        base_r_lat,
     )
     return Evaluation(
         own=own,
@@ -562,12 +585,14 @@ def _safeguards(
     inside_dmax: BoolArray,
     flags_in: IntArray,
     params: AvoidanceParams,
+    r_lat_m: FloatArray,
 ) -> _Commands:
     """Rules 8-10 of the module (each off when its parameter is), on the own-ships they concern.
 
     ``kin`` holds the pair kinematics as evaluated (angles as given: only ``decide`` wraps its
-    copy), ``inside_dmax`` which pairs are closer than DMAX, ``flags_in`` the flags the
-    own-ships came with; ``out`` holds the decision after the DMAX gate and is updated in place.
+    copy; volumes grown by rule 11), ``inside_dmax`` which pairs are closer than DMAX,
+    ``flags_in`` the flags the own-ships came with, ``r_lat_m`` each pair's R before rule 11
+    (rule 9's measure); ``out`` holds the decision after the DMAX gate and is updated in place.
     """
     n_own = out.conflict.shape[0]
 
@@ -635,7 +660,7 @@ def _safeguards(
             near = enters_cylinder(
                 rel_pos(rows),
                 intruder_vel(rows) - own_vel,
-                grow * kin.r_lat_m[rows],
+                grow * r_lat_m[rows],
                 np.full(rows.shape[0], np.inf),
             )
             hold[seg[rows[near]]] = True

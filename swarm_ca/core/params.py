@@ -107,6 +107,12 @@ class AvoidanceParams:
         before the gate then read "clear"; off, those are computed in full as the corrected
         ``cc_pn_aa`` computes them. About a third of the centralised step at N = 1000
         (``benchmarks/bench_core.py``).
+    clear_margin : float or None
+        An own-ship in an encounter (a guidance bound or a vertical sense latched) evaluates
+        its intruders' protected volumes grown by (1 + margin) in R and VO (rule 11): its
+        conflict starts at the volume but ends only clear of the grown one, so the velocity it
+        holds afterwards passes (1 + margin) R away instead of exactly R. None ends the conflict
+        at the cone's edge (the thesis). No unit.
 
     Notes
     -----
@@ -119,6 +125,14 @@ class AvoidanceParams:
     keeps the speed (closest approach 19.4 s instead of 19.7 s, thesis 19.5 s; miss 30.4 m
     instead of 30.1 m), and the Monte-Carlo batch of ``bench_sim.py`` keeps 29 losses of
     separation in 10 000 while near collisions fall from 13 to 5 (the escape).
+
+    The clear margin (rule 11) is on for the same reason against delay: a decentralised
+    three-ship through the real stack (bus, tick and autopilot delays) passed 27-31 m apart
+    where the ideal simulation passes 30.5 m, and with it 37-50 m (five runs). The thesis
+    scenarios miss by 36.7-37.8 m instead of 30.0-30.5 m; the Monte-Carlo batch with the route
+    return loses separation in 34 of 10 000 instead of 224, without the return in 33 instead of
+    29 (ten encounters that start side by side, 49-77 m apart at 1-4 m/s, are lost instead of
+    six others): ``bench_sim.py``.
     """
 
     dmax_m: float = 400.0
@@ -140,6 +154,7 @@ class AvoidanceParams:
     latch_hold_margin: float | None = 1.0
     path_speed_rule: bool = True
     gate_screen: bool = True
+    clear_margin: float | None = 0.2
 
     def __post_init__(self) -> None:
         for name in _SWITCHES:
@@ -161,11 +176,11 @@ class AvoidanceParams:
             "escape_fpa_rad",
         ):
             _positive(name, getattr(self, name))
-        if self.latch_hold_margin is not None:
-            m = self.latch_hold_margin
+        for name in ("latch_hold_margin", "clear_margin"):
+            m = getattr(self, name)
             number = isinstance(m, int | float) and not isinstance(m, bool)
-            if not (number and math.isfinite(m) and m >= 0.0):
-                raise ValueError(f"latch_hold_margin must be >= 0 or None, got {m!r}")
+            if m is not None and not (number and math.isfinite(m) and m >= 0.0):
+                raise ValueError(f"{name} must be >= 0 or None, got {m!r}")
         if type(self.prune_radius_m) is _FollowsDmax:
             object.__setattr__(self, "prune_radius_m", PRUNE_FACTOR * self.dmax_m)
         if self.prune_radius_m is not None:
@@ -200,6 +215,7 @@ class AvoidanceParams:
             latch_hold_margin=None,
             path_speed_rule=False,
             gate_screen=False,
+            clear_margin=None,
         )
         return replace(base, **overrides)
 
@@ -208,7 +224,8 @@ class AvoidanceParams:
         """Parameters from a mapping (a parsed TOML table); unknown keys are an error.
 
         ``limits`` may be a table with the :class:`CommandLimits` fields, or ``false`` for none;
-        ``prune_radius_m`` and ``latch_hold_margin`` may be ``false`` for none.
+        ``prune_radius_m``, ``latch_hold_margin`` and ``clear_margin`` may be ``false`` for
+        none.
         """
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - known)
@@ -230,7 +247,7 @@ class AvoidanceParams:
                 kw["limits"] = CommandLimits(**lim)
             else:
                 raise ValueError("limits must be a table of CommandLimits fields or false")
-        for name in ("prune_radius_m", "latch_hold_margin"):
+        for name in ("prune_radius_m", "latch_hold_margin", "clear_margin"):
             if kw.get(name) is False:
                 kw[name] = None
         for name in _SWITCHES:

@@ -314,6 +314,43 @@ def test_latched_choices_outlast_a_gap_while_the_intruder_threatens(
     assert off.flags == AvoidanceFlags()
 
 
+# ------------------------------------------------------------------ rule 11, the clear margin
+@pytest.mark.parametrize(
+    ("lateral_m", "engaged_conflict"),
+    [
+        (33.0, True),  # clear of R = 30 m, inside (1 + 0.2) R = 36 m
+        (35.0, True),
+        (38.0, False),  # clear of the grown volume too
+    ],
+)
+def test_an_engaged_own_ship_stays_in_conflict_until_clear_of_the_grown_volume(
+    lateral_m: float, engaged_conflict: bool
+) -> None:
+    # A cooperative-sized track head-on, passing lateral_m to the east 200 m ahead.
+    snap = Snapshot(_own(), _track((lateral_m, 200.0, 50.0), 14.0, SOUTH, 30.0, 10.0))
+    assert not _step(snap).for_vehicle(1).in_conflict  # a new encounter starts at R
+    engaged = _step(snap, flags=LATCHED).for_vehicle(1)
+    assert engaged.in_conflict == engaged_conflict
+    if engaged_conflict:  # it steers on, to its latched bound
+        assert engaged.course_rate_radps != 0.0
+    no_margin = replace(DEFAULT, clear_margin=None)
+    assert not _step(snap, no_margin, flags=LATCHED).for_vehicle(1).in_conflict
+    assert not _step(snap, AvoidanceParams.options_off(), flags=LATCHED).for_vehicle(1).in_conflict
+
+
+def test_the_clear_margin_grows_the_vertical_offset_alike() -> None:
+    # Straight at the own-ship but 11 m above: clear of VO = 10 m, inside 1.2 VO = 12 m.
+    snap = Snapshot(_own(), _track((0.0, 200.0, 61.0), 14.0, SOUTH, 30.0, 10.0))
+    assert not _step(snap).for_vehicle(1).in_conflict
+    assert _step(snap, flags=LATCHED).for_vehicle(1).in_conflict
+
+
+@pytest.mark.parametrize("bad", [-0.1, math.nan, math.inf, True, "0.2"])
+def test_a_bad_clear_margin_is_refused(bad: object) -> None:
+    with pytest.raises(ValueError, match="clear_margin"):
+        AvoidanceParams(clear_margin=bad)  # type: ignore[arg-type]
+
+
 def test_a_passed_intruder_releases_the_latch() -> None:
     # The same track 45 m to the east but behind the own-ship and receding: over.
     snap = Snapshot(_own(), _track((45.0, -150.0, 50.0), 14.0, SOUTH, 30.0, 10.0))

@@ -417,11 +417,18 @@ SEEDS = range(8)
 EXACT_LATE = closed_loop.LATE_ONLY
 
 
-def test_closed_loop_perfect_track_just_keeps_separation() -> None:
-    """The core steers to the cone's edge: with a perfect track the miss is R, no margin."""
+THESIS_EDGE = replace(PARAMS, clear_margin=None)
+"""Without the clear margin (rule 11): the conflict ends at the cone's edge, as in the thesis."""
+
+
+def test_closed_loop_perfect_track_keeps_the_clear_margin() -> None:
+    """The core steers to the cone's edge; rule 11 makes that the grown cone's, (1 + m) R."""
+    edge = fly_head_on(0, IDEAL, k_sigma=2.0, params=THESIS_EDGE)
+    assert not edge.separation_lost
+    assert edge.min_horizontal_m == pytest.approx(R0_M, abs=1.0)  # no margin at all
     e = fly_head_on(0, IDEAL, k_sigma=2.0)
-    assert not e.separation_lost
-    assert e.min_horizontal_m == pytest.approx(R0_M, abs=1.0)
+    assert PARAMS.clear_margin is not None
+    assert e.min_horizontal_m == pytest.approx((1.0 + PARAMS.clear_margin) * R0_M, abs=1.5)
 
 
 def test_closed_loop_late_exact_track_is_propagated_to_the_decision_time() -> None:
@@ -434,9 +441,13 @@ def test_closed_loop_late_exact_track_is_propagated_to_the_decision_time() -> No
 
 
 def test_closed_loop_widening_is_what_keeps_separation_against_a_noisy_track() -> None:
-    """Without rule 3 (k = 0) the same noisy encounters lose separation far more often."""
-    widened = [fly_head_on(s, REALISTIC, k_sigma=2.0) for s in SEEDS]
-    bare = [fly_head_on(s, REALISTIC, k_sigma=0.0) for s in SEEDS]
+    """Without rule 3 (k = 0) the same noisy encounters lose separation far more often.
+
+    Measured at the cone's edge (no clear margin), whose miss is R alone: the margin of rule 11
+    would hide what the widening does.
+    """
+    widened = [fly_head_on(s, REALISTIC, k_sigma=2.0, params=THESIS_EDGE) for s in SEEDS]
+    bare = [fly_head_on(s, REALISTIC, k_sigma=0.0, params=THESIS_EDGE) for s in SEEDS]
     lost_widened = sum(e.separation_lost for e in widened)
     lost_bare = sum(e.separation_lost for e in bare)
     assert lost_widened < lost_bare
@@ -457,7 +468,7 @@ def test_closed_loop_realistic_track_keeps_separation_in_every_encounter() -> No
 
 
 WITHOUT_SAFEGUARDS = replace(
-    PARAMS, escape_rule=False, latch_hold_margin=None, path_speed_rule=False
+    PARAMS, escape_rule=False, latch_hold_margin=None, path_speed_rule=False, clear_margin=None
 )
 
 

@@ -16,6 +16,7 @@ import pytest
 from sim.ideal import SimResult, simulate
 from sim.metrics import RunSummary, summarize
 from sim.scenarios import THESIS_CPA_S, THESIS_SCENARIOS, thesis_scenario
+from swarm_ca.core import AvoidanceParams
 
 R_LAT_M = 30.0
 VO_M = 10.0
@@ -144,6 +145,18 @@ def test_production_keeps_separation_at_every_instant(
     assert summary.cmd_first_s is not None, "no avoidance at all"
     assert lost_separation(res, R_LAT_M, VO_M) == []
     assert summary.separation_kept
+
+
+@pytest.mark.parametrize(("name", "rot", "off"), PRODUCTION_RUNS)
+def test_production_misses_by_the_clear_margin(
+    name: str, rot: float, off: tuple[float, float, float]
+) -> None:
+    # Rule 11 of swarm_ca.core.fleet: the conflict ends clear of (1 + margin) R, not at R (the
+    # corrected layer's misses are 30-31 m in these encounters; the oracle tables below).
+    _, summary = _production(name, rot, off)
+    margin = AvoidanceParams().clear_margin
+    assert margin is not None
+    assert summary.min_horizontal_m >= (1.0 + margin) * R_LAT_M
 
 
 @pytest.mark.parametrize(("name", "rot", "off"), PRODUCTION_RUNS)
