@@ -127,8 +127,9 @@ class AvoidanceParams:
     separation in 10 000 while near collisions fall from 13 to 5 (the escape).
 
     The clear margin (rule 11) is on for the same reason against delay: a decentralised
-    three-ship through the real stack (bus, tick and autopilot delays) passed 27-31 m apart
-    where the ideal simulation passes 30.5 m, and with it 37-50 m (five runs). The thesis
+    three-ship through the real stack (bus, tick and autopilot delays) had its closest pair
+    27.1-40.4 m apart in nine runs (30.9 and 31.0 m in two) where the ideal simulation passes
+    30.5 m, and with it 46.4-48.4 m in five runs (head-on 36.9-50.6 m). The thesis
     scenarios miss by 36.7-37.8 m instead of 30.0-30.5 m; the Monte-Carlo batch with the route
     return loses separation in 34 of 10 000 instead of 224, without the return in 33 instead of
     29 (ten encounters that start side by side, 49-77 m apart at 1-4 m/s, are lost instead of

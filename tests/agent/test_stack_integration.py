@@ -44,8 +44,11 @@ def test_ideal_head_on_and_three_ship_keep_separation_through_the_stack(tmp_path
     assert {("1", "2"), ("3", "4"), ("3", "5"), ("4", "5")} <= set(pairs)
     assert "Separation kept in every pair: yes" in table
     for (a, b), (_, min_r, t_cpa, _) in pairs.items():
-        assert min_r > 25.0, (a, b, min_r)
-        assert 15.0 < t_cpa < 30.0, (a, b, t_cpa)
+        # A pair that comes close meets when its legs cross (a three-ship pair that stays far
+        # apart while the others hold their avoidance has no encounter, and no CPA to speak of).
+        # Separation is R laterally or VO vertically: a pair may pass over each other.
+        if min_r < 100.0:
+            assert 15.0 < t_cpa < 30.0, (a, b, t_cpa)
     conflict_ticks = {}
     for vid in range(1, 6):
         res = replay(tmp_path / "logs" / f"agent-{vid}.tlog")
