@@ -31,7 +31,8 @@ Rules of a tick:
    :mod:`swarm_ca.io.encounter` says (hysteresis, then while an encounter partner still closes
    inside DMAX). Partners come from the agent's own decision, which runs every tick (rule 6),
    also while following the ground station. When avoidance is no longer wanted the encounter
-   is over (a yielded autopilot link may then be taken again in the next encounter).
+   is over (a yielded autopilot link may then be taken again in the next encounter). The hold
+   flies the setpoint latched at its first tick (:func:`~swarm_ca.io.encounter.held_setpoint`).
 8. The tick's ``Intent`` carries the own flags and latched sense, the conflict partners and
    whether the ground station is being followed.
 """
@@ -54,7 +55,7 @@ from swarm_ca.core import (
     decide_own,
 )
 from swarm_ca.io.capture import Outgoing, Sample
-from swarm_ca.io.encounter import Encounter, hold_step, partner_keys
+from swarm_ca.io.encounter import Encounter, held_setpoint, hold_step, partner_keys
 from swarm_ca.io.inbox import Inbox, Received
 from swarm_ca.io.inbox import Snapshot as BusSnapshot
 from swarm_ca.io.keys import Category
@@ -431,6 +432,9 @@ class AgentCore:
             clear_hysteresis_s=cfg.clear_hysteresis_s,
             dmax_m=cfg.avoidance.dmax_m,
         )
+        self.encounter, setpoint = held_setpoint(
+            self.encounter, in_conflict=in_conflict, want=want, setpoint_ned_mps=values[6]
+        )
         return TickDecision(
             now_ns=now,
             source=source,
@@ -443,7 +447,7 @@ class AgentCore:
             heading_rate_cmd_radps=float(values[3]),
             pitch_cmd_rad=float(values[4]),
             speed_cmd_mps=float(values[5]),
-            vel_setpoint_ned_mps=values[6],
+            vel_setpoint_ned_mps=setpoint,
             sense=int(values[7]),
             bound_h=int(values[8]),
             bound_v=int(values[9]),

@@ -27,7 +27,8 @@ Rules of a tick:
    stamped at ``now_ns`` and valid until ``now_ns + command_validity_s``, carrying the avoidance
    memory so that an agent can take over without a jump.
 7. A bridged aircraft's avoidance is wanted as the hold rule of :mod:`swarm_ca.io.encounter`
-   says; its :class:`VehicleCommand` goes to the ground station's link for that aircraft.
+   says, and its hold flies the setpoint latched at the hold's first tick (that module's rule
+   5); its :class:`VehicleCommand` goes to the ground station's link for that aircraft.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ import numpy as np
 from swarm_ca.core import FleetDecision, FleetMemory, Snapshot, Traffic, fleet_step
 from swarm_ca.gcs.config import GcsConfig
 from swarm_ca.io.capture import Outgoing, Sample
-from swarm_ca.io.encounter import Encounter, hold_step, partner_keys
+from swarm_ca.io.encounter import Encounter, held_setpoint, hold_step, partner_keys
 from swarm_ca.io.inbox import Inbox
 from swarm_ca.io.inbox import Snapshot as BusSnapshot
 from swarm_ca.io.keys import Category
@@ -239,6 +240,8 @@ class GcsCore:
             if in_conflict:
                 conflict_now.add(vid)
             want, over = in_conflict, not in_conflict
+            e, n, u = setpoint_l[row]
+            setpoint_ned = (n, e, -u)
             if vid in bridged_ids:
                 enc, want = hold_step(
                     self.encounters.get(vid, Encounter()),
@@ -251,12 +254,13 @@ class GcsCore:
                     clear_hysteresis_s=cfg.clear_hysteresis_s,
                     dmax_m=p.dmax_m,
                 )
+                enc, setpoint_ned = held_setpoint(
+                    enc, in_conflict=in_conflict, want=want, setpoint_ned_mps=setpoint_ned
+                )
                 self.encounters[vid] = enc
                 over = not want
-            e, n, u = setpoint_l[row]
             heading_rate, pitch, speed = kestrel_l[row]
             violation, evasion_h, evasion_v, bound_h, bound_v, sense = flags_l[row]
-            setpoint_ned = (n, e, -u)
             commands[vid] = VehicleCommand(
                 vehicle_id=vid,
                 bridged=vid in bridged_ids,

@@ -14,13 +14,18 @@ Rules
    mission steer straight back into the conflict at shorter range, again and again.
 3. A partner that is no longer in the snapshot (stale, gone) does not hold the encounter.
 4. When avoidance is no longer wanted the encounter is over and its partners are forgotten.
+5. The velocity held after the conflict is the setpoint of the first tick out of conflict,
+   latched until the aircraft is in conflict again or the encounter is over
+   (:func:`held_setpoint`). Re-reading "the current velocity" every tick through a link that
+   reports a tick late flew the last two setpoints before the hold by turns, and a drifting
+   velocity is not the one the avoidance judged clear.
 """
 
 from __future__ import annotations
 
 import contextlib
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -38,6 +43,8 @@ class Encounter:
 
     last_conflict_ns: int | None = None
     partners: frozenset[PartnerKey] = frozenset()
+    held_ned_mps: tuple[float, float, float] | None = None
+    """The velocity setpoint latched for the hold (rule 5), NED m/s."""
 
     @property
     def active(self) -> bool:
@@ -98,8 +105,29 @@ def hold_step(
         or recent
         or partner_closing(snapshot, table, own_id=own_id, partners=known, dmax_m=dmax_m)
     ):
-        return Encounter(last, known), True
+        held = None if in_conflict else encounter.held_ned_mps
+        return Encounter(last, known, held), True
     return Encounter(), False
+
+
+def held_setpoint(
+    encounter: Encounter,
+    *,
+    in_conflict: bool,
+    want: bool,
+    setpoint_ned_mps: tuple[float, float, float],
+) -> tuple[Encounter, tuple[float, float, float]]:
+    """The setpoint to fly after :func:`hold_step` (rule 5) and the encounter that latches it.
+
+    In conflict, or when avoidance is not wanted, ``setpoint_ned_mps`` (the decision's own);
+    in the hold, the one latched at its first tick.
+    """
+    if in_conflict or not want:
+        return encounter, setpoint_ned_mps
+    if encounter.held_ned_mps is None:
+        encounter = replace(encounter, held_ned_mps=setpoint_ned_mps)
+    assert encounter.held_ned_mps is not None
+    return encounter, encounter.held_ned_mps
 
 
 def partner_closing(

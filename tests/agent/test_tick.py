@@ -225,6 +225,30 @@ def test_avoidance_is_held_until_the_partner_has_passed() -> None:
     assert decisions[released].encounter_over
 
 
+def test_the_hold_flies_one_setpoint_while_the_reports_alternate() -> None:
+    # A link that reports a tick late: in the hold, the own reports give the last two
+    # velocities by turns (seen in the real stack). The setpoint stays the hold's first one.
+    own = Flyer(1, (0.0, -300.0, 50.0), 0.0)
+    core = AgentCore(config(1, clear_hysteresis_s=1.0), session=11)
+    enc = Encoder(sender_id=2, session=2)
+    other = Flyer(2, (0.0, 300.0, 50.0), 180.0)
+    decisions: list[TickDecision] = []
+    held: list[tuple[float, float, float]] = []
+    turned = False
+    for k in range(150):
+        t = k * DT_S
+        if not turned and decisions and decisions[-1].in_conflict and t > 1.0:
+            other, turned = other.turned(t, 220.0), True
+        in_hold = bool(decisions) and decisions[-1].want_avoidance and not decisions[-1].in_conflict
+        flown = own.turned(t, own.course_deg + 8.0) if in_hold and k % 2 else own
+        d = core.tick(tick_input(t, flown, [state_sample(other, enc, t)])).decision
+        if d.want_avoidance and not d.in_conflict:
+            held.append(d.vel_setpoint_ned_mps)
+        decisions.append(d)
+    assert len(held) > 10
+    assert len(set(held)) == 1, sorted(set(held))
+
+
 def _command(t: float, *, turn: float, sense: int, in_conflict: bool) -> Sample:
 
     stamp = T0_NS + round(t * 1e9)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from swarm_ca.core import Snapshot, Traffic
-from swarm_ca.io.encounter import Encounter, hold_step
+from swarm_ca.io.encounter import Encounter, held_setpoint, hold_step
 from swarm_ca.io.world import TrackTable
 
 S = 1_000_000_000
@@ -76,3 +76,42 @@ def test_a_closing_track_partner_holds_the_encounter() -> None:
     gone = Snapshot(own, Traffic.empty())  # rule 3: a partner no longer in the snapshot
     _, want = _step(enc, 4.0, gone, in_conflict=False, table=TrackTable((), (), 0))
     assert not want
+
+
+def _fly(
+    enc: Encounter, t_s: float, *, in_conflict: bool, setpoint: tuple[float, float, float]
+) -> tuple[Encounter, tuple[float, float, float], bool]:
+    enc, want = _step(enc, t_s, _pair(300.0, math.pi), in_conflict=in_conflict)
+    enc, flown = held_setpoint(enc, in_conflict=in_conflict, want=want, setpoint_ned_mps=setpoint)
+    return enc, flown, want
+
+
+def test_the_hold_flies_the_setpoint_of_its_first_tick_whatever_the_reports_say() -> None:
+    # A link that reports a tick late gives, in the hold, the last two setpoints by turns.
+    enc, flown, _ = _fly(Encounter(), 0.0, in_conflict=True, setpoint=(10.0, 5.0, 0.0))
+    assert flown == (10.0, 5.0, 0.0)  # in conflict: the decision's own
+    first = (12.0, 3.0, 0.0)
+    enc, flown, want = _fly(enc, 0.1, in_conflict=False, setpoint=first)
+    assert want
+    assert flown == first
+    for k, reported in enumerate([(10.0, 5.0, 0.0), first, (11.0, 4.0, -1.0)] * 3):
+        enc, flown, want = _fly(enc, 0.2 + 0.1 * k, in_conflict=False, setpoint=reported)
+        assert want
+        assert flown == first
+    # In conflict again: the decision's own; the next hold latches anew.
+    enc, flown, _ = _fly(enc, 2.0, in_conflict=True, setpoint=(9.0, 6.0, 0.0))
+    assert flown == (9.0, 6.0, 0.0)
+    enc, flown, _ = _fly(enc, 2.1, in_conflict=False, setpoint=(8.0, 7.0, 0.0))
+    enc, flown, _ = _fly(enc, 2.2, in_conflict=False, setpoint=(1.0, 1.0, 0.0))
+    assert flown == (8.0, 7.0, 0.0)
+
+
+def test_an_encounter_over_forgets_the_held_setpoint() -> None:
+    enc, _, _ = _fly(Encounter(), 0.0, in_conflict=True, setpoint=(10.0, 5.0, 0.0))
+    enc, _, _ = _fly(enc, 0.1, in_conflict=False, setpoint=(12.0, 3.0, 0.0))
+    enc, want = _step(enc, 5.0, _pair(300.0, 0.0), in_conflict=False)  # not closing, far
+    assert not want
+    assert enc == Encounter()
+    enc, flown = held_setpoint(enc, in_conflict=False, want=want, setpoint_ned_mps=(1.0, 2.0, 3.0))
+    assert flown == (1.0, 2.0, 3.0)
+    assert enc.held_ned_mps is None
