@@ -129,7 +129,9 @@ class AvoidanceParams:
     The clear margin (rule 11) is on for the same reason against delay: a decentralised
     three-ship through the real stack (bus, tick and autopilot delays) had its closest pair
     27.1-40.4 m apart in nine runs (30.9 and 31.0 m in two) where the ideal simulation passes
-    30.5 m, and with it 46.4-48.4 m in five runs (head-on 36.9-50.6 m). The thesis
+    30.5 m, and with it 46.4-48.4 m in five runs (head-on 36.9-50.6 m; a sixth run kept
+    separation vertically after a late conflict, which the latched hold setpoint of
+    ``swarm_ca.io.encounter`` rule 5 then addressed). The thesis
     scenarios miss by 36.7-37.8 m instead of 30.0-30.5 m; the Monte-Carlo batch with the route
     return loses separation in 34 of 10 000 instead of 224, without the return in 33 instead of
     29 (ten encounters that start side by side, 49-77 m apart at 1-4 m/s, are lost instead of

@@ -105,8 +105,7 @@ def hold_step(
         or recent
         or partner_closing(snapshot, table, own_id=own_id, partners=known, dmax_m=dmax_m)
     ):
-        held = None if in_conflict else encounter.held_ned_mps
-        return Encounter(last, known, held), True
+        return Encounter(last, known, encounter.held_ned_mps), True
     return Encounter(), False
 
 
@@ -119,14 +118,13 @@ def held_setpoint(
 ) -> tuple[Encounter, tuple[float, float, float]]:
     """The setpoint to fly after :func:`hold_step` (rule 5) and the encounter that latches it.
 
-    In conflict, or when avoidance is not wanted, ``setpoint_ned_mps`` (the decision's own);
-    in the hold, the one latched at its first tick.
+    In conflict, or when avoidance is not wanted, ``setpoint_ned_mps`` (the decision's own,
+    and the latch is dropped); in the hold, the one latched at its first tick.
     """
     if in_conflict or not want:
-        return encounter, setpoint_ned_mps
+        return replace(encounter, held_ned_mps=None), setpoint_ned_mps
     if encounter.held_ned_mps is None:
-        encounter = replace(encounter, held_ned_mps=setpoint_ned_mps)
-    assert encounter.held_ned_mps is not None
+        return replace(encounter, held_ned_mps=setpoint_ned_mps), setpoint_ned_mps
     return encounter, encounter.held_ned_mps
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import msgspec
 import numpy as np
@@ -198,22 +199,39 @@ def test_without_own_report_the_last_decision_is_kept_then_released() -> None:
     assert held[-1].source == "none"
 
 
-def test_avoidance_is_held_until_the_partner_has_passed() -> None:
-    # The neighbour turns 40 degrees away 1 s into the conflict: the conflict ends, but the two
-    # are still closing, so avoidance is held (straight, on the tangent) until the closest
-    # approach has passed and the hysteresis has run out.
-    own = Flyer(1, (0.0, -300.0, 50.0), 0.0)
+OWN_HEAD_ON = Flyer(1, (0.0, -300.0, 50.0), 0.0)
+
+
+def _partner_turns_away(
+    ticks: int, report: Callable[[int, float, bool], Flyer] = lambda k, t, hold: OWN_HEAD_ON
+) -> tuple[list[TickDecision], Flyer]:
+    """Head-on; the neighbour turns 40 degrees away 1 s into the conflict.
+
+    ``report(k, t, in_hold)`` is the own aircraft as its autopilot reports it at tick k (in_hold:
+    the previous decision was in the hold). Returns the decisions and the neighbour as it flew.
+    """
     core = AgentCore(config(1, clear_hysteresis_s=1.0), session=11)
     enc = Encoder(sender_id=2, session=2)
     other = Flyer(2, (0.0, 300.0, 50.0), 180.0)
     decisions: list[TickDecision] = []
     turned = False
-    for k in range(300):
+    for k in range(ticks):
         t = k * DT_S
         if not turned and decisions and decisions[-1].in_conflict and t > 1.0:
             other, turned = other.turned(t, 220.0), True
+        in_hold = bool(decisions) and decisions[-1].want_avoidance and not decisions[-1].in_conflict
+        own = report(k, t, in_hold)
         decisions.append(core.tick(tick_input(t, own, [state_sample(other, enc, t)])).decision)
     assert turned
+    return decisions, other
+
+
+def test_avoidance_is_held_until_the_partner_has_passed() -> None:
+    # The conflict ends when the neighbour turns away, but the two are still closing, so
+    # avoidance is held (straight, on the tangent) until the closest approach has passed and
+    # the hysteresis has run out.
+    own = OWN_HEAD_ON
+    decisions, other = _partner_turns_away(300)
     end_conflict = max(k for k, d in enumerate(decisions) if d.in_conflict)
     released = next(k for k, d in enumerate(decisions) if k > end_conflict and not d.want_avoidance)
     gaps = [
@@ -228,23 +246,11 @@ def test_avoidance_is_held_until_the_partner_has_passed() -> None:
 def test_the_hold_flies_one_setpoint_while_the_reports_alternate() -> None:
     # A link that reports a tick late: in the hold, the own reports give the last two
     # velocities by turns (seen in the real stack). The setpoint stays the hold's first one.
-    own = Flyer(1, (0.0, -300.0, 50.0), 0.0)
-    core = AgentCore(config(1, clear_hysteresis_s=1.0), session=11)
-    enc = Encoder(sender_id=2, session=2)
-    other = Flyer(2, (0.0, 300.0, 50.0), 180.0)
-    decisions: list[TickDecision] = []
-    held: list[tuple[float, float, float]] = []
-    turned = False
-    for k in range(150):
-        t = k * DT_S
-        if not turned and decisions and decisions[-1].in_conflict and t > 1.0:
-            other, turned = other.turned(t, 220.0), True
-        in_hold = bool(decisions) and decisions[-1].want_avoidance and not decisions[-1].in_conflict
-        flown = own.turned(t, own.course_deg + 8.0) if in_hold and k % 2 else own
-        d = core.tick(tick_input(t, flown, [state_sample(other, enc, t)])).decision
-        if d.want_avoidance and not d.in_conflict:
-            held.append(d.vel_setpoint_ned_mps)
-        decisions.append(d)
+    def report(k: int, t: float, in_hold: bool) -> Flyer:
+        return OWN_HEAD_ON.turned(t, 8.0) if in_hold and k % 2 else OWN_HEAD_ON
+
+    decisions, _ = _partner_turns_away(150, report)
+    held = [d.vel_setpoint_ned_mps for d in decisions if d.want_avoidance and not d.in_conflict]
     assert len(held) > 10
     assert len(set(held)) == 1, sorted(set(held))
 
