@@ -16,7 +16,9 @@ Rules of the decision (per own-ship, in this order; they restate the listing):
    (O2, K7, K15) marks that plane as in conflict.
 3. Cones are sorted by upper bound and aggregated (exact union, or the thesis merge).
 4. While no bound is latched, one cone's bound rates pick the bound (Tables 3-1/3-2): the first
-   cone in the sorted order (thesis) or the cone that contains the heading (K16).
+   cone in the sorted order (thesis) or the cone that contains the heading (K16). In the
+   production layer an exact tie of the two rates turns right (and climbs), and so, in the
+   horizontal plane, does a near tie within ``hand_rel_tol`` (the common hand).
 5. Each cone that contains the heading gets the PN command on the latched bound; the plane is
    then "evading". The aircraft is in conflict when both planes evade and some command is
    non-zero.
@@ -75,10 +77,15 @@ class GuidanceOptions:
     tie_rel_tol : float or None
         Relative tolerance of the production tie rule (:func:`~swarm_ca.core.guidance.tie_break`);
         None keeps the table's floating-point choice, as the thesis does.
+    hand_rel_tol : float or None
+        The common hand (production): in the horizontal plane, a fresh choice whose two bound
+        rates differ by less than this fraction is made as an exact tie's is (the bound that
+        turns right); None leaves near ties to the table.
     """
 
     nav_gain: float = 2.0
     tie_rel_tol: float | None = None
+    hand_rel_tol: float | None = None
     skip_clear: bool = False
     """Skip the aggregation and guidance of own-ships that cannot be in conflict this call
     (no cone contains the heading in a plane that is not already evading). Exact for the
@@ -783,6 +790,18 @@ def _plane(
             vertical=v_ci,
             rel_tol=opts.tie_rel_tol,
         )
+    if opts.hand_rel_tol is not None and ci.size:
+        near = tie_break(
+            table,
+            cones.up_rad[ci],
+            cones.dn_rad[ci],
+            up_r,
+            dn_r,
+            heading_rad[has],
+            vertical=False,
+            rel_tol=opts.hand_rel_tol,
+        )
+        table = np.where(v_ci, table, near)
     fresh = np.zeros(n_all, dtype=np.int64)
     fresh[has] = table
     bound = np.where(bound_in != 0, bound_in, fresh)

@@ -416,6 +416,7 @@ def _guidance(params: AvoidanceParams) -> GuidanceOptions:
     return GuidanceOptions(
         nav_gain=params.nav_gain,
         tie_rel_tol=params.tie_rel_tol if params.tie_rule else None,
+        hand_rel_tol=params.hand_rel_tol,
         skip_clear=True,
         screen_range_m=params.dmax_m,
         gate_screen=params.gate_screen,

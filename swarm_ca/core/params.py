@@ -113,6 +113,14 @@ class AvoidanceParams:
         conflict starts at the volume but ends only clear of the grown one, so the velocity it
         holds afterwards passes (1 + margin) R away instead of exactly R. None ends the conflict
         at the cone's edge (the thesis). No unit.
+    hand_rel_tol : float or None
+        The common hand: in the horizontal plane, a fresh guidance-bound choice whose two bound
+        rates differ by less than this fraction (relative to the larger) is made as the tie
+        rule makes an exact tie's: the bound whose command turns right. Near a symmetric
+        encounter the table's choice follows the sign of a perturbation (a microradian turns
+        an exact head-on both left), and aircraft that decide on their own clocks see different
+        perturbations: some decide on the tie, others on the perturbed geometry, and they turn
+        opposite hands. In [0, 1); None leaves near ties to the table (the thesis). No unit.
 
     Notes
     -----
@@ -136,6 +144,12 @@ class AvoidanceParams:
     return loses separation in 34 of 10 000 instead of 224, without the return in 33 instead of
     29 (ten encounters that start side by side, 49-77 m apart at 1-4 m/s, are lost instead of
     six others): ``bench_sim.py``.
+
+    The common hand (``hand_rel_tol`` 0.1) is on for the decentralised symmetric encounter: in
+    eight real-stack trials of the head-on and the three-ship (``benchmarks/study_stack.py``)
+    without it, one three-ship aircraft took the other hand in four and the group flew 104-188
+    m from its routes; with it none did (largest deviation 33 m). The Monte-Carlo batch is unchanged within one encounter (32 losses of 10 000
+    instead of 33, 33 instead of 34 with the return; 5 near collisions either way).
     """
 
     dmax_m: float = 400.0
@@ -158,6 +172,7 @@ class AvoidanceParams:
     path_speed_rule: bool = True
     gate_screen: bool = True
     clear_margin: float | None = 0.2
+    hand_rel_tol: float | None = 0.1
 
     def __post_init__(self) -> None:
         for name in _SWITCHES:
@@ -184,6 +199,11 @@ class AvoidanceParams:
             number = isinstance(m, int | float) and not isinstance(m, bool)
             if m is not None and not (number and math.isfinite(m) and m >= 0.0):
                 raise ValueError(f"{name} must be >= 0 or None, got {m!r}")
+        h = self.hand_rel_tol
+        if h is not None and not (
+            isinstance(h, int | float) and not isinstance(h, bool) and 0.0 <= h < 1.0
+        ):
+            raise ValueError(f"hand_rel_tol must be in [0, 1) or None, got {h!r}")
         if type(self.prune_radius_m) is _FollowsDmax:
             object.__setattr__(self, "prune_radius_m", PRUNE_FACTOR * self.dmax_m)
         if self.prune_radius_m is not None:
@@ -219,6 +239,7 @@ class AvoidanceParams:
             path_speed_rule=False,
             gate_screen=False,
             clear_margin=None,
+            hand_rel_tol=None,
         )
         return replace(base, **overrides)
 
@@ -250,7 +271,7 @@ class AvoidanceParams:
                 kw["limits"] = CommandLimits(**lim)
             else:
                 raise ValueError("limits must be a table of CommandLimits fields or false")
-        for name in ("prune_radius_m", "latch_hold_margin", "clear_margin"):
+        for name in ("prune_radius_m", "latch_hold_margin", "clear_margin", "hand_rel_tol"):
             if kw.get(name) is False:
                 kw[name] = None
         for name in _SWITCHES:

@@ -663,6 +663,10 @@ def test_traffic_create_accepts_the_extreme_ids_and_sorts() -> None:
         {"nav_gain": -2.0},
         {"dt_s": 0.0},
         {"tie_rel_tol": -1e-9},
+        {"hand_rel_tol": -0.1},
+        {"hand_rel_tol": 1.0},
+        {"hand_rel_tol": math.nan},
+        {"hand_rel_tol": True},
         {"min_speed_mps": -1.0},
         {"stationary_speed_mps": -0.05},
         {"max_abs_fpa_rad": -1.2},
@@ -714,6 +718,8 @@ def test_params_from_mapping_reads_a_good_table() -> None:
         {"dmax_m": 300.0, "limits": False, "prune_radius_m": False, "tie_rule": False}
     )
     assert (p.dmax_m, p.limits, p.prune_radius_m, p.tie_rule) == (300.0, None, None, False)
+    assert AvoidanceParams.from_mapping({"hand_rel_tol": False}).hand_rel_tol is None
+    assert AvoidanceParams.from_mapping({"hand_rel_tol": 0.05}).hand_rel_tol == 0.05
     q = AvoidanceParams.from_mapping({"limits": {"turn_rate_max_radps": 0.2}})
     assert q.limits == CommandLimits(turn_rate_max_radps=0.2)
 

@@ -26,7 +26,9 @@ from swarm_ca.core import (
 from swarm_ca.core.safeguards import COINCIDENT_M
 
 DEFAULT = AvoidanceParams()
-NO_TIE_RULE = replace(DEFAULT, tie_rule=False)
+TIE_ONLY = replace(DEFAULT, hand_rel_tol=None)
+"""The exact tie rule alone, without the common hand for near ties."""
+NO_TIE_RULE = replace(TIE_ONLY, tie_rule=False)
 DT_S = 0.1
 PROPERTY = settings(
     max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much]
@@ -546,7 +548,7 @@ def _head_on(heading_offset_rad: float, dz_m: float, ids: tuple[int, int] = (1, 
 @pytest.mark.parametrize("dz_m", [0.0, 1e-3, -1e-3])
 def test_a_tiny_asymmetry_leaves_the_tables_choice(heading_offset_rad: float, dz_m: float) -> None:
     snap = _head_on(heading_offset_rad, dz_m)
-    _, with_rule = fleet_step(FleetMemory.empty(), snap, DEFAULT)
+    _, with_rule = fleet_step(FleetMemory.empty(), snap, TIE_ONLY)
     _, without = fleet_step(FleetMemory.empty(), snap, NO_TIE_RULE)
     # The horizontal bound rates now differ by ~1e-5 (relative): the rule must not act there.
     np.testing.assert_array_equal(with_rule.flags[:, 3], without.flags[:, 3])
@@ -560,10 +562,65 @@ def test_a_tiny_asymmetry_leaves_the_tables_choice(heading_offset_rad: float, dz
 def test_the_tables_choice_kept_under_a_tiny_asymmetry_can_be_a_left_turn() -> None:
     # Makes the test above sensitive: a +1e-6 rad offset makes the table turn both aircraft left,
     # which a tie rule acting at that asymmetry would have changed.
-    _, fd = fleet_step(FleetMemory.empty(), _head_on(1e-6, 0.0), DEFAULT)
+    _, fd = fleet_step(FleetMemory.empty(), _head_on(1e-6, 0.0), TIE_ONLY)
     assert np.all(fd.course_rate_radps > 0.0)
-    _, fd = fleet_step(FleetMemory.empty(), _head_on(-1e-6, 0.0), DEFAULT)
+    _, fd = fleet_step(FleetMemory.empty(), _head_on(-1e-6, 0.0), TIE_ONLY)
     assert np.all(fd.course_rate_radps < 0.0)
+
+
+# ---------------------------------------------------------------- the common hand (rule 12)
+@pytest.mark.parametrize("heading_offset_rad", [1e-6, -1e-6, 1e-3, -1e-3])
+def test_the_common_hand_turns_a_near_tie_right(heading_offset_rad: float) -> None:
+    # The table turns both left or both right by the sign of a microradian (test above); the
+    # common hand takes the tie's right turn while the bound rates are within 10 %.
+    _, fd = fleet_step(FleetMemory.empty(), _head_on(heading_offset_rad, 0.0), DEFAULT)
+    assert fd.in_conflict.all()
+    assert np.all(fd.course_rate_radps < 0.0)
+
+
+@pytest.mark.parametrize("aircraft", [0, 1, 2])
+@pytest.mark.parametrize("course_offset_deg", [0.1, -0.1, 0.2, -0.2])
+def test_the_common_hand_turns_a_nearly_symmetric_three_ship_one_way(
+    aircraft: int, course_offset_deg: float
+) -> None:
+    # One aircraft a fifth of a degree off the symmetric three-ship (a tick of another's
+    # turn, seen through a bus): the table turns all three by the sign of that offset; with the
+    # common hand all three turn right whichever way it lies.
+    snap = _scenario("threeship", 226.0, 0.0, (0, 0, 0))
+    ac = snap.aircraft
+    course = ac.course_rad.copy()
+    course[aircraft] += math.radians(course_offset_deg)
+    snap = Snapshot.of(Traffic.create(ac.ids, ac.pos_enu_m, ac.speed_mps, course))
+    _, fd = fleet_step(FleetMemory.empty(), snap, DEFAULT)
+    _, table = fleet_step(FleetMemory.empty(), snap, TIE_ONLY)
+    assert fd.in_conflict.all()
+    assert np.all(fd.course_rate_radps < 0.0)
+    assert np.all(np.sign(table.course_rate_radps) == math.copysign(1.0, course_offset_deg))
+
+
+def _offset_head_on(offset_m: float) -> Snapshot:
+    return Snapshot.of(
+        Traffic.create([1, 2], [[-150.0, 0.0, 0.0], [150.0, offset_m, 0.0]], 14.0, [0.0, math.pi])
+    )
+
+
+def test_the_common_hand_takes_a_right_turn_where_the_table_nearly_ties() -> None:
+    # 1 m of lateral offset to the right: the table turns both away (left), its rates within 10 %.
+    _, fd = fleet_step(FleetMemory.empty(), _offset_head_on(-1.0), DEFAULT)
+    _, table = fleet_step(FleetMemory.empty(), _offset_head_on(-1.0), TIE_ONLY)
+    assert np.all(fd.course_rate_radps < 0.0)
+    assert np.all(table.course_rate_radps > 0.0)
+
+
+@pytest.mark.parametrize("offset_m", [-3.0, -8.0, -15.0, -25.0])
+def test_the_common_hand_leaves_a_clear_choice_to_the_table(offset_m: float) -> None:
+    # Farther off, the rates differ by more than 10 %: both turn away (left), as without the rule.
+    _, fd = fleet_step(FleetMemory.empty(), _offset_head_on(offset_m), DEFAULT)
+    _, table = fleet_step(FleetMemory.empty(), _offset_head_on(offset_m), TIE_ONLY)
+    assert fd.in_conflict.all()
+    assert np.all(fd.course_rate_radps > 0.0)
+    np.testing.assert_array_equal(fd.flags, table.flags)
+    np.testing.assert_array_equal(fd.course_rate_radps, table.course_rate_radps)
 
 
 @pytest.mark.parametrize("ids", [(1, 2), (2, 1), (40, 7)])
