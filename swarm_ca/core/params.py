@@ -148,8 +148,9 @@ class AvoidanceParams:
     The common hand (``hand_rel_tol`` 0.1) is on for the decentralised symmetric encounter: in
     eight real-stack trials of the head-on and the three-ship (``benchmarks/study_stack.py``)
     without it, one three-ship aircraft took the other hand in four and the group flew 104-188
-    m from its routes; with it none did (largest deviation 33 m). The Monte-Carlo batch is unchanged within one encounter (32 losses of 10 000
-    instead of 33, 33 instead of 34 with the return; 5 near collisions either way).
+    m from its routes; with it none did (largest deviation 33 m). The Monte-Carlo batch is
+    unchanged within one encounter (32 losses of 10 000 instead of 33, 33 instead of 34 with
+    the return; 5 near collisions either way).
     """
 
     dmax_m: float = 400.0
