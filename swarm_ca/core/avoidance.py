@@ -730,6 +730,22 @@ class _PlaneResult:
         )
 
 
+def _tie_tolerance(opts: GuidanceOptions, vertical: BoolArray) -> float | FloatArray | None:
+    """The tie rule's relative tolerance per choosing cone, or None where no rule acts.
+
+    The tie rule (``tie_rel_tol``) acts in both planes, the common hand (``hand_rel_tol``) in
+    the horizontal one only; both make the same choice, so a horizontal cone takes the wider of
+    the two tolerances. A cone that neither rule covers gets -1 (never a tie).
+    """
+    tie, hand = opts.tie_rel_tol, opts.hand_rel_tol
+    if hand is None:
+        return tie
+    wide = hand if tie is None else max(tie, hand)
+    if tie == wide:
+        return tie
+    return np.where(vertical, -1.0 if tie is None else tie, wide)
+
+
 def _plane(
     cones: ConeList,
     seen: BoolArray,
@@ -779,7 +795,8 @@ def _plane(
     up_r, dn_r = cones.up_rate_radps[ci], cones.dn_rate_radps[ci]
     v_ci = vertical[ci]
     table = select_bound(up_r, dn_r, vertical=v_ci)
-    if opts.tie_rel_tol is not None and ci.size:
+    rel_tol = _tie_tolerance(opts, v_ci) if ci.size else None
+    if rel_tol is not None:
         table = tie_break(
             table,
             cones.up_rad[ci],
@@ -788,20 +805,8 @@ def _plane(
             dn_r,
             heading_rad[has],
             vertical=v_ci,
-            rel_tol=opts.tie_rel_tol,
+            rel_tol=rel_tol,
         )
-    if opts.hand_rel_tol is not None and ci.size:
-        near = tie_break(
-            table,
-            cones.up_rad[ci],
-            cones.dn_rad[ci],
-            up_r,
-            dn_r,
-            heading_rad[has],
-            vertical=False,
-            rel_tol=opts.hand_rel_tol,
-        )
-        table = np.where(v_ci, table, near)
     fresh = np.zeros(n_all, dtype=np.int64)
     fresh[has] = table
     bound = np.where(bound_in != 0, bound_in, fresh)

@@ -148,7 +148,7 @@ def tie_break(
     heading_rad: FloatArray,
     *,
     vertical: bool | BoolArray,
-    rel_tol: float,
+    rel_tol: float | FloatArray,
 ) -> IntArray:
     """Deterministic choice when the two bound rates are equal in magnitude (production rule).
 
@@ -157,11 +157,14 @@ def tie_break(
     this rule picks the bound whose command turns right (clockwise, the rules of the air for a
     head-on encounter) in the horizontal plane and climbs in the vertical plane; vertical senses
     are then set by the coordination by vehicle id. If both bounds command the same hand the
-    table's choice stands. ``vertical`` is one plane for every cone or a per-cone mask.
+    table's choice stands. ``vertical`` is one plane for every cone or a per-cone mask;
+    ``rel_tol`` one tolerance or one per cone, a negative one meaning "never a tie".
     """
     mag_u = np.abs(up_rate_radps)
     mag_d = np.abs(dn_rate_radps)
     tie = np.abs(mag_u - mag_d) <= rel_tol * np.maximum(mag_u, mag_d)
+    if not isinstance(rel_tol, float):
+        tie &= np.asarray(rel_tol) >= 0.0
     # Sign of the PN rate command per bound: -rate * cos(bound - heading).
     s_up = -up_rate_radps * np.cos(up_rad - heading_rad)
     s_dn = -dn_rate_radps * np.cos(dn_rad - heading_rad)
