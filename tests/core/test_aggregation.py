@@ -507,6 +507,39 @@ def test_plane_masks_are_each_plane_alone(
         assert got.tolist() == alone.tolist()
 
 
+@PROPERTY
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from([UP, DN]),
+            angles,
+            angles,
+            rates | st.just(0.0),
+            rates | st.just(0.0),
+            st.booleans(),
+            st.sampled_from([-1.0, 0.0, 1e-9, 0.1, 0.5]),
+        ),
+        min_size=1,
+        max_size=20,
+    )
+)
+def test_per_cone_tolerances_are_each_cone_alone(
+    rows: list[tuple[int, float, float, float, float, bool, float]],
+) -> None:
+    # The decision passes one tolerance per cone (the common hand widens the horizontal ones);
+    # a negative tolerance never finds a tie, not even between two zero rates.
+    chosen, up, dn, u, d, vertical, tol = (np.array(c) for c in zip(*rows, strict=True))
+    d = np.where(np.arange(len(rows)) % 3 == 0, -u, d)  # a share of exact ties
+    heading = np.zeros(len(rows))
+    got = tie_break(chosen, up, dn, u, d, heading, vertical=vertical, rel_tol=tol)
+    for i in range(len(rows)):
+        if tol[i] < 0.0:
+            assert got[i] == chosen[i]
+        else:
+            one = (chosen[i], up[i], dn[i], u[i], d[i])
+            assert got[i] == _tie(*one, vertical=bool(vertical[i]), rel_tol=float(tol[i]))
+
+
 # ------------------------------------------------------------------------------ the sorts
 @st.composite
 def sort_inputs(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray]:
