@@ -32,7 +32,8 @@ Rules of a tick:
    inside DMAX). Partners come from the agent's own decision, which runs every tick (rule 6),
    also while following the ground station. When avoidance is no longer wanted the encounter
    is over (a yielded autopilot link may then be taken again in the next encounter). The hold
-   flies the setpoint latched at its first tick (:func:`~swarm_ca.io.encounter.held_setpoint`).
+   flies the last command before it, latched at its first tick
+   (:func:`~swarm_ca.io.encounter.held_setpoint`).
 8. The tick's ``Intent`` carries the own flags and latched sense, the conflict partners and
    whether the ground station is being followed.
 """

@@ -27,8 +27,9 @@ Rules of a tick:
    stamped at ``now_ns`` and valid until ``now_ns + command_validity_s``, carrying the avoidance
    memory so that an agent can take over without a jump.
 7. A bridged aircraft's avoidance is wanted as the hold rule of :mod:`swarm_ca.io.encounter`
-   says, and its hold flies the setpoint latched at the hold's first tick (that module's rule
-   5); its :class:`VehicleCommand` goes to the ground station's link for that aircraft.
+   says, and its hold flies the last command before it, latched at the hold's first tick
+   (that module's rule 5); its :class:`VehicleCommand` goes to the ground station's link for
+   that aircraft.
 """
 
 from __future__ import annotations

@@ -14,11 +14,15 @@ Rules
    mission steer straight back into the conflict at shorter range, again and again.
 3. A partner that is no longer in the snapshot (stale, gone) does not hold the encounter.
 4. When avoidance is no longer wanted the encounter is over and its partners are forgotten.
-5. The velocity held after the conflict is the setpoint of the first tick out of conflict,
-   latched until the aircraft is in conflict again or the encounter is over
-   (:func:`held_setpoint`). Re-reading "the current velocity" every tick through a link that
-   reports a tick late flew the last two setpoints before the hold by turns, and a drifting
-   velocity is not the one the avoidance judged clear.
+5. The velocity held after the conflict is the setpoint of the last tick in conflict (the
+   avoidance's last command), latched until the aircraft is in conflict again or the encounter
+   is over (:func:`held_setpoint`). Re-reading "the current velocity" every tick through a link
+   that reports a tick late flew the last two setpoints before the hold by turns, and a
+   drifting velocity is not the one the avoidance judged clear. Nor is the velocity reported at
+   the first tick out of conflict: an autopilot that follows its setpoint with a delay has not
+   flown the last commands yet, and holding what it reports undid them. Through the realistic
+   multirotor (0.4 s dead time, 0.65 s lag, gusts, noisy telemetry) a conflict that flickered
+   at long range then never turned the aircraft at all (``benchmarks/study_lag.py``).
 """
 
 from __future__ import annotations
@@ -45,6 +49,8 @@ class Encounter:
     partners: frozenset[PartnerKey] = frozenset()
     held_ned_mps: tuple[float, float, float] | None = None
     """The velocity setpoint latched for the hold (rule 5), NED m/s."""
+    commanded_ned_mps: tuple[float, float, float] | None = None
+    """The setpoint of the latest tick in conflict (rule 5), NED m/s."""
 
     @property
     def active(self) -> bool:
@@ -105,7 +111,7 @@ def hold_step(
         or recent
         or partner_closing(snapshot, table, own_id=own_id, partners=known, dmax_m=dmax_m)
     ):
-        return Encounter(last, known, encounter.held_ned_mps), True
+        return replace(encounter, last_conflict_ns=last, partners=known), True
     return Encounter(), False
 
 
@@ -118,13 +124,21 @@ def held_setpoint(
 ) -> tuple[Encounter, tuple[float, float, float]]:
     """The setpoint to fly after :func:`hold_step` (rule 5) and the encounter that latches it.
 
-    In conflict, or when avoidance is not wanted, ``setpoint_ned_mps`` (the decision's own,
-    and the latch is dropped); in the hold, the one latched at its first tick.
+    In conflict ``setpoint_ned_mps`` (the decision's own, remembered as the latest command);
+    when avoidance is not wanted ``setpoint_ned_mps`` too, and nothing is remembered; in the
+    hold the latest command before it, latched at its first tick (``setpoint_ned_mps`` if the
+    encounter never had one).
     """
-    if in_conflict or not want:
-        return replace(encounter, held_ned_mps=None), setpoint_ned_mps
+    if not want:
+        return replace(encounter, held_ned_mps=None, commanded_ned_mps=None), setpoint_ned_mps
+    if in_conflict:
+        return (
+            replace(encounter, held_ned_mps=None, commanded_ned_mps=setpoint_ned_mps),
+            setpoint_ned_mps,
+        )
     if encounter.held_ned_mps is None:
-        return replace(encounter, held_ned_mps=setpoint_ned_mps), setpoint_ned_mps
+        held = encounter.commanded_ned_mps or setpoint_ned_mps
+        return replace(encounter, held_ned_mps=held), held
     return encounter, encounter.held_ned_mps
 
 

@@ -86,24 +86,41 @@ def _fly(
     return enc, flown, want
 
 
-def test_the_hold_flies_the_setpoint_of_its_first_tick_whatever_the_reports_say() -> None:
-    # A link that reports a tick late gives, in the hold, the last two setpoints by turns.
+def test_the_hold_flies_the_last_command_whatever_the_reports_say() -> None:
+    # A link that reports a tick late gives, in the hold, the last two setpoints by turns; an
+    # autopilot that lags reports a velocity that has not yet flown the last commands.
     enc, flown, _ = _fly(Encounter(), 0.0, in_conflict=True, setpoint=(10.0, 5.0, 0.0))
     assert flown == (10.0, 5.0, 0.0)  # in conflict: the decision's own
-    first = (12.0, 3.0, 0.0)
-    enc, flown, want = _fly(enc, 0.1, in_conflict=False, setpoint=first)
+    last = (11.0, 4.5, 0.5)
+    enc, flown, _ = _fly(enc, 0.1, in_conflict=True, setpoint=last)
+    assert flown == last
+    lagging = (12.0, 3.0, 0.0)  # first tick out of conflict: the velocity as reported
+    enc, flown, want = _fly(enc, 0.2, in_conflict=False, setpoint=lagging)
     assert want
-    assert flown == first
-    for k, reported in enumerate([(10.0, 5.0, 0.0), first, (11.0, 4.0, -1.0)] * 3):
-        enc, flown, want = _fly(enc, 0.2 + 0.1 * k, in_conflict=False, setpoint=reported)
+    assert flown == last
+    for k, reported in enumerate([(10.0, 5.0, 0.0), lagging, (11.0, 4.0, -1.0)] * 3):
+        enc, flown, want = _fly(enc, 0.3 + 0.1 * k, in_conflict=False, setpoint=reported)
         assert want
-        assert flown == first
-    # In conflict again: the decision's own; the next hold latches anew.
+        assert flown == last
+    # In conflict again: the decision's own; the next hold latches that tick's command.
     enc, flown, _ = _fly(enc, 2.0, in_conflict=True, setpoint=(9.0, 6.0, 0.0))
     assert flown == (9.0, 6.0, 0.0)
     enc, flown, _ = _fly(enc, 2.1, in_conflict=False, setpoint=(8.0, 7.0, 0.0))
+    assert flown == (9.0, 6.0, 0.0)
     enc, flown, _ = _fly(enc, 2.2, in_conflict=False, setpoint=(1.0, 1.0, 0.0))
-    assert flown == (8.0, 7.0, 0.0)
+    assert flown == (9.0, 6.0, 0.0)
+
+
+def test_a_hold_without_a_command_before_it_latches_its_first_setpoint() -> None:
+    # An encounter whose memory has no command (e.g. restored from before this rule).
+    enc, want = _step(Encounter(), 0.0, _pair(300.0, math.pi), in_conflict=True)
+    enc, want = _step(enc, 0.1, _pair(300.0, math.pi), in_conflict=False)
+    assert want
+    assert enc.commanded_ned_mps is None
+    enc, flown = held_setpoint(enc, in_conflict=False, want=want, setpoint_ned_mps=(7.0, 1.0, 0.0))
+    assert flown == (7.0, 1.0, 0.0)
+    enc, flown = held_setpoint(enc, in_conflict=False, want=want, setpoint_ned_mps=(2.0, 2.0, 0.0))
+    assert flown == (7.0, 1.0, 0.0)
 
 
 def test_an_encounter_over_forgets_the_held_setpoint() -> None:
@@ -115,3 +132,4 @@ def test_an_encounter_over_forgets_the_held_setpoint() -> None:
     enc, flown = held_setpoint(enc, in_conflict=False, want=want, setpoint_ned_mps=(1.0, 2.0, 3.0))
     assert flown == (1.0, 2.0, 3.0)
     assert enc.held_ned_mps is None
+    assert enc.commanded_ned_mps is None
