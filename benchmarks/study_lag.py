@@ -64,7 +64,10 @@ def parse_config(text: str) -> AvoidanceParams:
         elif raw.strip() == "true":
             value = True
         else:
-            value = float(raw)
+            try:
+                value = float(raw)
+            except ValueError:
+                raise SystemExit(f"--configs: {name}={raw!r}: a number, true or false") from None
         changes[name] = value
     return replace(base, **changes)  # type: ignore[arg-type]
 
