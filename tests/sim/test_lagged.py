@@ -58,3 +58,13 @@ def test_realistic_plant_keeps_its_trials_finite_and_bounded(groups: list[str]) 
     for pair in res.pairs.values():
         assert 0.0 <= pair.min_lateral_m <= pair.min_slant_m < 1e4
     assert all(0.0 <= d < 1e3 for d in res.deviation_m.values())
+
+
+@pytest.mark.parametrize("seed", [11, 22])
+def test_realistic_head_on_that_the_old_hold_lost_keeps_separation(seed: int) -> None:
+    # Holding the first report out of conflict (before 426aa81) lost these two: 14.8 and
+    # 21.4 m laterally, 15.7 and 22.1 m slant. Holding the last command resolves them laterally.
+    res = fly(Trial(demo_legs(["head-on"]), realistic(), seed=seed))
+    pair = res.pairs[(1, 2)]
+    assert pair.kept
+    assert pair.min_lateral_m > 40.0
