@@ -15,15 +15,12 @@ import json
 import math
 import os
 import platform
-import shutil
-import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
+from octave_oracle import ORACLE_DIR, octave_for, run_script
 from traffic import traffic
 
 from swarm_ca.core import (
@@ -37,10 +34,6 @@ from swarm_ca.core import (
     fleet_step,
 )
 from swarm_ca.core.thesis import MultUasAA, cc_pn_aa
-
-ORACLE_DIR = Path(
-    os.environ.get("SWARM_CA_ORACLE_DIR", Path(__file__).parents[2] / "shared/oracle")
-)
 
 
 def timed(fn: Callable[[], object], *, repeat: int, warmup: int = 2) -> float:
@@ -268,28 +261,17 @@ def bench_thesis_vs_octave(quick: bool) -> None:
             repeat=repeat * 4,
         ),
     }
-    octave = shutil.which("octave-cli") or shutil.which("octave")
+    octave = octave_for("cc_pn_aa.m")
     oct_t: dict[str, float] = {}
-    if octave and (ORACLE_DIR / "cc_pn_aa.m").exists():
-        with tempfile.TemporaryDirectory() as tmp:
-            inputs = Path(tmp) / "inputs.json"
-            inputs.write_text(json.dumps({"ccpn": cases, "mult": mult}))
-            script = Path(tmp) / "bench.m"
-            script.write_text(
-                _OCTAVE_SCRIPT.format(oracle=ORACLE_DIR, inputs=inputs, repeat=repeat)
-            )
-            proc = subprocess.run(
-                [octave, "-q", "--no-gui", str(script)],
-                capture_output=True,
-                text=True,
-                timeout=900,
-                check=False,
-            )
-            line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("{")), None)
-            if line is None:
-                print(f"(Octave run failed: {proc.stderr.strip()[:300]})")
-            else:
-                oct_t = json.loads(line)
+    if octave:
+        proc = run_script(
+            octave, _OCTAVE_SCRIPT, {"ccpn": cases, "mult": mult}, timeout_s=900, repeat=repeat
+        )
+        line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("{")), None)
+        if line is None:
+            print(f"(Octave run failed: {proc.stderr.strip()[:300]})")
+        else:
+            oct_t = json.loads(line)
     else:
         print(
             f"(octave-cli or the oracle at {ORACLE_DIR} not found: Octave column left empty;"

@@ -23,22 +23,16 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
-import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
+from octave_oracle import ORACLE_DIR, octave_for, run_script
 
 from swarm_ca.core.cones import collision_cone
 from swarm_ca.core.thesis import ThesisCodeError, f_collisioncone4
 
-ORACLE_DIR = Path(
-    os.environ.get("SWARM_CA_ORACLE_DIR", Path(__file__).parents[2] / "shared/oracle")
-)
 KEYS = ("mu", "nu", "p", "mudot", "nudot", "pdot")
 
 Piece = tuple[float, float, float, float]
@@ -152,21 +146,10 @@ printf('%.9g\n', best / n);
 
 
 def octave_per_cone(rows: list[dict[str, float]]) -> float | None:
-    octave = shutil.which("octave-cli") or shutil.which("octave")
-    if not octave or not (ORACLE_DIR / "f_collisioncone4.m").exists():
+    octave = octave_for("f_collisioncone4.m")
+    if octave is None:
         return None
-    with tempfile.TemporaryDirectory() as tmp:
-        data = Path(tmp) / "in.json"
-        data.write_text(json.dumps(rows))
-        script = Path(tmp) / "floor.m"
-        script.write_text(_OCTAVE.format(oracle=ORACLE_DIR, inputs=data))
-        proc = subprocess.run(
-            [octave, "-q", "--no-gui", str(script)],
-            capture_output=True,
-            text=True,
-            timeout=600,
-            check=False,
-        )
+    proc = run_script(octave, _OCTAVE, rows, timeout_s=600)
     try:
         return float(proc.stdout.strip().splitlines()[-1])
     except (IndexError, ValueError):

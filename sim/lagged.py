@@ -6,8 +6,9 @@ lags do to separation over hundreds of trials:
 
 1. Each aircraft is a :class:`~sim.vehicle.plant.MultirotorPlant` of a plant preset (dead time,
    velocity lag, acceleration and climb limits, wind and gusts) stepped every ``dt_s``, flying its
-   leg as the simulated autopilot's mission mode does (``sim.vehicle.core``: toward the next
-   waypoint at cruise speed, altitude error times 1/s, no dead time), from the leg's first
+   leg as the simulated autopilot's mission mode does (``MultirotorPlant.velocity_to``, what
+   ``sim.vehicle.core`` flies: toward the next waypoint at cruise speed, altitude error times
+   1/s, no dead time), from the leg's first
    waypoint at cruise speed. Positions are ENU metres about :data:`sim.demo.ORIGIN`.
 2. Each aircraft's agent is a :class:`~swarm_ca.agent.tick.AgentCore` ticking at its rate on its
    own phase (drawn per trial). Its own report is the plant state ``downlink_latency_s`` old with
@@ -101,28 +102,18 @@ class _Aircraft:
     resume_at_s: float = 0.0
     avoiding_s: float = 0.0
 
+    @property
+    def end_ned(self) -> tuple[float, float, float]:
+        """The leg's last waypoint in the plant's frame (NED about the origin)."""
+        e, n, u = (float(v) for v in self.end_enu)
+        return (n, e, -u)
+
 
 def _waypoints(leg: Leg, leg_m: float) -> tuple[np.ndarray, np.ndarray]:
     c = math.radians(leg.course_deg)
     along = np.array([math.sin(c), math.cos(c), 0.0])
     centre = np.array([leg.centre_enu_m[0], leg.centre_enu_m[1], ROUTE_ALT_M])
     return centre - along * (leg_m / 2.0), centre + along * (leg_m / 2.0)
-
-
-def _mission_velocity_ned(
-    plant: MultirotorPlant, target_enu: np.ndarray
-) -> tuple[float, float, float]:
-    """As ``VehicleCore._fly_to`` for a far waypoint: cruise toward it, climb by the error."""
-    p = plant.params
-    n, e, d = plant.state.pos_ned_m
-    dn, de = target_enu[1] - n, target_enu[0] - e
-    dist = math.hypot(dn, de)
-    a = 0.8 * (p.accel_max_mps2 or 3.0)
-    v = min(SPEED_MPS, math.sqrt(2.0 * a * dist), dist / max(p.vel_tau_s, 0.02))
-    vn, ve = (dn / dist * v, de / dist * v) if dist > 1e-6 else (0.0, 0.0)
-    dz = -target_enu[2] - d
-    vd = max(-(p.climb_max_mps or 2.5), min(p.sink_max_mps or 1.5, dz))
-    return (vn, ve, vd)
 
 
 def _setup(trial: Trial) -> list[_Aircraft]:
@@ -227,10 +218,8 @@ def fly(trial: Trial) -> TrialResult:
                     ac.resume_at_s = now_s + trial.mission_resume_s
         for ac in fleet:
             if not ac.avoiding and t >= ac.resume_at_s:
-                target = ac.end_enu
-                ac.plant.command_velocity(
-                    t, _mission_velocity_ned(ac.plant, target), external=False
-                )
+                vel, _ = ac.plant.velocity_to(ac.end_ned, SPEED_MPS, trial.dt_s)
+                ac.plant.command_velocity(t, vel, external=False)
             if ac.avoiding:
                 ac.avoiding_s += trial.dt_s
             ac.plant.step(t, trial.dt_s, ac.rng)

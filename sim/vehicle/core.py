@@ -525,19 +525,7 @@ class VehicleCore:
     ) -> tuple[tuple[float, float, float], float]:
         """Velocity toward ``target`` that arrives without overshoot; and the distance to it."""
         assert self._mr is not None
-        s, prm = self._mr.state, self._mr.params
-        dn, de = target[0] - s.pos_ned_m[0], target[1] - s.pos_ned_m[1]
-        dist = math.hypot(dn, de)
-        if prm.accel_max_mps2 is None and prm.vel_tau_s <= 0.0:
-            v = min(speed_mps, dist / dt)
-        else:
-            a = 0.8 * (prm.accel_max_mps2 or 3.0)
-            v = min(speed_mps, math.sqrt(2.0 * a * dist), dist / max(prm.vel_tau_s, dt))
-        vn, ve = (dn / dist * v, de / dist * v) if dist > 1e-6 else (0.0, 0.0)
-        dz = target[2] - s.pos_ned_m[2]
-        climb = climb_mps or prm.climb_max_mps or 2.5
-        vd = max(-climb, min(prm.sink_max_mps or 1.5, 1.0 * dz))
-        return (vn, ve, vd), math.hypot(dist, dz)
+        return self._mr.velocity_to(target, speed_mps, dt, climb_mps=climb_mps)
 
     def _copter_guidance(self, t: float, dt: float) -> None:
         mr = self._mr

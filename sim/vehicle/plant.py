@@ -343,6 +343,33 @@ class MultirotorPlant:
             step = err if lim is None else _clip(err, -lim * dt_s, lim * dt_s)
             s.yaw_rad = wrap_pi(s.yaw_rad + step)
 
+    def velocity_to(
+        self,
+        target_ned_m: tuple[float, float, float],
+        speed_mps: float,
+        dt_s: float,
+        *,
+        climb_mps: float | None = None,
+    ) -> tuple[tuple[float, float, float], float]:
+        """The autopilot's velocity toward ``target_ned_m``, arriving without overshoot.
+
+        Cruise at ``speed_mps``, slowing within this plant's braking distance; the altitude error
+        times 1/s within the climb and sink limits. Also returns the distance to the target.
+        """
+        s, prm = self.state, self.params
+        dn, de = target_ned_m[0] - s.pos_ned_m[0], target_ned_m[1] - s.pos_ned_m[1]
+        dist = math.hypot(dn, de)
+        if prm.accel_max_mps2 is None and prm.vel_tau_s <= 0.0:
+            v = min(speed_mps, dist / dt_s)
+        else:
+            a = 0.8 * (prm.accel_max_mps2 or 3.0)
+            v = min(speed_mps, math.sqrt(2.0 * a * dist), dist / max(prm.vel_tau_s, dt_s))
+        vn, ve = (dn / dist * v, de / dist * v) if dist > 1e-6 else (0.0, 0.0)
+        dz = target_ned_m[2] - s.pos_ned_m[2]
+        climb = climb_mps or prm.climb_max_mps or 2.5
+        vd = max(-climb, min(prm.sink_max_mps or 1.5, 1.0 * dz))
+        return (vn, ve, vd), math.hypot(dist, dz)
+
     def ground_velocity_ned_mps(self) -> tuple[float, float, float]:
         """Velocity over ground, including the unrejected gust."""
         v = self.state.vel_ned_mps

@@ -245,7 +245,8 @@ def test_avoidance_is_held_until_the_partner_has_passed() -> None:
 
 def test_the_hold_flies_one_setpoint_while_the_reports_alternate() -> None:
     # A link that reports a tick late: in the hold, the own reports give the last two
-    # velocities by turns (seen in the real stack). The setpoint stays the hold's first one.
+    # velocities by turns (seen in the real stack). The setpoint stays the last command before
+    # the hold (encounter rule 5).
     def report(k: int, t: float, in_hold: bool) -> Flyer:
         return OWN_HEAD_ON.turned(t, 8.0) if in_hold and k % 2 else OWN_HEAD_ON
 
@@ -253,6 +254,9 @@ def test_the_hold_flies_one_setpoint_while_the_reports_alternate() -> None:
     held = [d.vel_setpoint_ned_mps for d in decisions if d.want_avoidance and not d.in_conflict]
     assert len(held) > 10
     assert len(set(held)) == 1, sorted(set(held))
+    first_hold = next(k for k, d in enumerate(decisions) if d.want_avoidance and not d.in_conflict)
+    assert decisions[first_hold - 1].in_conflict
+    assert held[0] == decisions[first_hold - 1].vel_setpoint_ned_mps
 
 
 def _command(t: float, *, turn: float, sense: int, in_conflict: bool) -> Sample:
