@@ -139,7 +139,8 @@ class Intruder:
 
     def position(self, t_s: float) -> np.ndarray:
         """ENU position at ``t_s`` after the start."""
-        return self.start_enu_m + self.vel_enu_mps * t_s
+        pos: np.ndarray = self.start_enu_m + self.vel_enu_mps * t_s
+        return pos
 
 
 def intruder_for(leg: Leg, leg_m: float = LEG_M) -> Intruder:
