@@ -61,9 +61,17 @@ algorithm):
     of 30-31 m; in the Monte-Carlo batch of ``bench_sim.py`` the return to the route after the
     hold rule no longer turns avoided encounters into losses of separation (README
     "Benchmarks" for the figures and the price in route deviation).
+12. Integrator hold (``integrator_hold``). The Kestrel pitch and speed commands integrate the
+    flight-path-angle rate and the acceleration while in conflict (Eqs. (9)-(10)); out of
+    conflict the thesis re-initialises them from the reported flight-path angle and speed. An
+    own-ship whose bound or sense is still latched (rule 9) keeps their values instead: behind
+    noisy or gusty telemetry a single tick out of conflict restarted the climb of the latched
+    sense from a momentary descent, and the aircraft descended for seconds into the
+    neighbour whose sense was the opposite.
 
-Rules 8-11 need no memory beyond the flags: the ground station and the agents reproduce them
-from the same snapshot and the flags published in ``Intent``.
+Rules 8-11 need no memory beyond the flags, rule 12 none beyond the flags and the Kestrel
+triple: the ground station and the agents reproduce them from the same snapshot, the flags
+published in ``Intent`` and their own memory.
 
 Degenerate inputs have finite answers: an own-ship slower than ``min_speed_mps`` is evaluated
 at that speed along its course; an intruder slower than ``stationary_speed_mps`` is a static
@@ -703,9 +711,13 @@ def _finish(
     fpa_rate: FloatArray,
     accel: FloatArray,
     kestrel_prev: FloatArray,
+    flags: IntArray,
     params: AvoidanceParams,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, int]:
-    """Limits, Kestrel integration and the velocity setpoint of coordinated commands."""
+    """Limits, Kestrel integration and the velocity setpoint of coordinated commands.
+
+    ``flags`` are the aircraft's flags after this step (rule 12 reads their latched choices).
+    """
     ac = snap.aircraft
     bad = ~(np.isfinite(course_rate) & np.isfinite(fpa_rate) & np.isfinite(accel))
     degenerate = int(bad.sum())
@@ -724,8 +736,15 @@ def _finish(
     unset = ~np.isfinite(prev[:, 1])
     prev[unset, 1] = fpa[unset]
     prev[unset, 2] = speed[unset]
-    pitch = np.where(conflict, prev[:, 1] + fpa_rate * params.dt_s, fpa)
-    speed_cmd = np.where(conflict, prev[:, 2] + accel * params.dt_s, speed)
+    pitch_idle, speed_idle = fpa, speed
+    if params.integrator_hold:
+        # Rule 12: through a gap in the conflict the integrators keep their values while the
+        # encounter's choices are latched.
+        engaged = (flags[:, 3] != 0) | (flags[:, 4] != 0) | (flags[:, 5] != 0)
+        pitch_idle = np.where(engaged, prev[:, 1], fpa)
+        speed_idle = np.where(engaged, prev[:, 2], speed)
+    pitch = np.where(conflict, prev[:, 1] + fpa_rate * params.dt_s, pitch_idle)
+    speed_cmd = np.where(conflict, prev[:, 2] + accel * params.dt_s, speed_idle)
     if params.min_speed_rule:
         # Never command a negative speed or a pitch past the evaluated flight-path envelope.
         speed_cmd = np.maximum(speed_cmd, 0.0)
@@ -772,6 +791,7 @@ def fleet_step(
         coord.fpa_rate_radps,
         ev.accel,
         kestrel_prev,
+        new_flags,
         params,
     )
     partner = ev.listed
@@ -856,7 +876,7 @@ def decide_own(
         ]
     )
     course_rate, fpa_rate, accel, kestrel, setpoint, _ = _finish(
-        snapshot, rows, conflict, course_rate, fpa_rate, accel, kestrel_prev, params
+        snapshot, rows, conflict, course_rate, fpa_rate, accel, kestrel_prev, new_flags, params
     )
     ids = target_ids(snapshot, ev)
     coop = tuple(int(v) for v in ids[ev.listed & (ev.pair_kind == 0)])

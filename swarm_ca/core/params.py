@@ -121,6 +121,13 @@ class AvoidanceParams:
         an exact head-on both left), and aircraft that decide on their own clocks see different
         perturbations: some decide on the tie, others on the perturbed geometry, and they turn
         opposite hands. In [0, 1); None leaves near ties to the table (the thesis). No unit.
+    integrator_hold : bool
+        Keep the Kestrel pitch and speed integrators (Eqs. (9)-(10)), from which the velocity
+        setpoint's climb and speed are built, through a gap in the conflict while the
+        encounter's choices stay latched (rule 12). Off, every tick out of conflict
+        re-initialises them from the reported flight-path angle and speed, as the thesis code
+        does (``mult_uas_aa``: ``tcK = gamma``, ``vcK = V``): behind noisy or gusty telemetry a
+        one-tick gap restarted a climb from a momentary descent.
 
     Notes
     -----
@@ -151,6 +158,11 @@ class AvoidanceParams:
     m from its routes; with it none did (largest deviation 33 m). The Monte-Carlo batch is
     unchanged within one encounter (32 losses of 10 000 instead of 33, 33 instead of 34 with
     the return; 5 near collisions either way).
+
+    The integrator hold (rule 12) is on for gusts and noisy telemetry: the decentralised
+    realistic three-ship of ``benchmarks/study_lag.py`` lost separation in 16 of 300 trials
+    without it and in 11 with it (route deviation p95 123 m instead of 103 m); the ideal plant
+    and the thesis scenarios, which have no gaps in the conflict to bridge, are unchanged.
     """
 
     dmax_m: float = 400.0
@@ -174,6 +186,7 @@ class AvoidanceParams:
     gate_screen: bool = True
     clear_margin: float | None = 0.2
     hand_rel_tol: float | None = 0.1
+    integrator_hold: bool = True
 
     def __post_init__(self) -> None:
         for name in _SWITCHES:
@@ -241,6 +254,7 @@ class AvoidanceParams:
             gate_screen=False,
             clear_margin=None,
             hand_rel_tol=None,
+            integrator_hold=False,
         )
         return replace(base, **overrides)
 
@@ -281,4 +295,11 @@ class AvoidanceParams:
         return cls(**kw)
 
 
-_SWITCHES = ("tie_rule", "min_speed_rule", "escape_rule", "path_speed_rule", "gate_screen")
+_SWITCHES = (
+    "tie_rule",
+    "min_speed_rule",
+    "escape_rule",
+    "path_speed_rule",
+    "gate_screen",
+    "integrator_hold",
+)

@@ -1,4 +1,4 @@
-"""The production layer's safeguards for uncertain tracks: swarm_ca.core.fleet rules 8-10.
+"""The production layer's safeguards for uncertain tracks: swarm_ca.core.fleet rules 8-12.
 
 Frames as in the core: x east, y north, z up; courses counter-clockwise from east; SI units.
 """
@@ -391,6 +391,78 @@ def test_a_held_bound_is_used_when_the_conflict_resumes() -> None:
             flags.sense,
         )
     assert fresh.in_conflict
+
+
+# ---------------------------------------------------------------- rule 12, the integrator hold
+HELD_PITCH_RAD = 0.05
+HELD_SPEED_MPS = 13.0
+
+
+def _step_from(
+    snap: Snapshot, flags: AvoidanceFlags, params: AvoidanceParams = DEFAULT
+) -> FleetDecision:
+    """One step from latched ``flags`` and integrators at the held pitch and speed."""
+    memory = FleetMemory(
+        snap.aircraft.ids,
+        np.array([flags.as_tuple()]),
+        np.array([[0.0, HELD_PITCH_RAD, HELD_SPEED_MPS]]),
+    )
+    _, fd = fleet_step(memory, snap, params)
+    own_memory = AircraftMemory(flags, 0.0, HELD_PITCH_RAD, HELD_SPEED_MPS)
+    _, own = decide_own(own_memory, snap, 1, neighbours={}, params=params)
+    assert own == fd.for_vehicle(1)
+    return fd
+
+
+def _descending_own() -> Traffic:
+    # Noisy telemetry: a momentary descent of 4 degrees and a gust's 15 m/s.
+    return Traffic.create([1], [[0.0, 0.0, 50.0]], [15.0], [NORTH], [math.radians(-4.0)])
+
+
+def test_a_gap_in_the_conflict_keeps_the_integrators_while_the_choices_are_latched() -> None:
+    # The track passes 45 m to the east: clear of R, the choices held by rule 9.
+    snap = Snapshot(_descending_own(), _track((45.0, 150.0, 50.0), 14.0, SOUTH, 30.0, 10.0))
+    d = _step_from(snap, LATCHED).for_vehicle(1)
+    assert not d.in_conflict
+    assert (d.flags.bound_h, d.flags.bound_v, d.flags.sense) == (1, 2, 1)
+    assert (d.pitch_cmd_rad, d.speed_cmd_mps) == (HELD_PITCH_RAD, HELD_SPEED_MPS)
+    assert d.velocity_setpoint_enu_mps[2] == pytest.approx(
+        HELD_SPEED_MPS * math.sin(HELD_PITCH_RAD), rel=1e-12
+    )
+    # Off, the thesis: the integrators restart from the reported descent and speed.
+    off = _step_from(snap, LATCHED, replace(DEFAULT, integrator_hold=False)).for_vehicle(1)
+    assert off.flags == d.flags
+    assert (off.pitch_cmd_rad, off.speed_cmd_mps) == pytest.approx((math.radians(-4.0), 15.0))
+
+
+@pytest.mark.parametrize("hold", [True, False])
+def test_the_conflict_resumes_from_the_held_integrators(hold: bool) -> None:
+    # A gap tick (the track 45 m to the east), then back in conflict (10 m to the east): the
+    # pitch integrates on from the held value; off, from the descent reported in the gap.
+    params = replace(DEFAULT, integrator_hold=hold)
+    gap = Snapshot(_descending_own(), _track((45.0, 150.0, 50.0), 14.0, SOUTH, 30.0, 10.0))
+    memory = FleetMemory(
+        gap.aircraft.ids, np.array([LATCHED.as_tuple()]), np.array([[0.0, 0.05, 13.0]])
+    )
+    memory, fd = fleet_step(memory, gap, params)
+    assert not fd.in_conflict[0]
+    back = Snapshot(_descending_own(), _track((10.0, 150.0, 50.0), 14.0, SOUTH, 30.0, 10.0))
+    own_memory = memory.get(1)
+    memory, fd = fleet_step(memory, back, params)
+    d = fd.for_vehicle(1)
+    assert d.in_conflict
+    assert d.fpa_rate_radps > 0.0  # the latched climb
+    start = HELD_PITCH_RAD if hold else math.radians(-4.0)
+    assert d.pitch_cmd_rad == pytest.approx(start + d.fpa_rate_radps * DEFAULT.dt_s)
+    assert decide_own(own_memory, back, 1, neighbours={}, params=params)[1] == d
+
+
+def test_an_encounter_that_is_over_releases_the_integrators() -> None:
+    # The track passed and recedes: the latch is released, and the integrators follow the report.
+    snap = Snapshot(_descending_own(), _track((45.0, -150.0, 50.0), 14.0, SOUTH, 30.0, 10.0))
+    d = _step_from(snap, LATCHED).for_vehicle(1)
+    assert d.flags == AvoidanceFlags()
+    assert (d.pitch_cmd_rad, d.speed_cmd_mps) == pytest.approx((math.radians(-4.0), 15.0))
 
 
 # ----------------------------------------------------------------------- rule 10, the fleet

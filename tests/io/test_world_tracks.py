@@ -420,6 +420,10 @@ EXACT_LATE = closed_loop.LATE_ONLY
 THESIS_EDGE = replace(PARAMS, clear_margin=None)
 """Without the clear margin (rule 11): the conflict ends at the cone's edge, as in the thesis."""
 
+THESIS_EDGE_RESTART = replace(THESIS_EDGE, integrator_hold=False)
+"""... and without the integrator hold (rule 12): each gap restarts pitch and speed, as in the
+thesis."""
+
 
 def test_closed_loop_perfect_track_keeps_the_clear_margin() -> None:
     """The core steers to the cone's edge; rule 11 makes that the grown cone's, (1 + m) R."""
@@ -441,19 +445,25 @@ def test_closed_loop_late_exact_track_is_propagated_to_the_decision_time() -> No
 
 
 def test_closed_loop_widening_is_what_keeps_separation_against_a_noisy_track() -> None:
-    """Without rule 3 (k = 0) the same noisy encounters lose separation far more often.
+    """Without rule 3 (k = 0) the same noisy encounters lose separation more often.
 
-    Measured at the cone's edge (no clear margin), whose miss is R alone: the margin of rule 11
-    would hide what the widening does.
+    Measured as the thesis flies them, at the cone's edge (no clear margin, whose miss is R
+    alone) and with the Kestrel integrators restarted in every gap of the conflict: the margin
+    of rule 11 and the integrator hold of rule 12 would hide what the widening does (with rule
+    12 and k = 0, none of 40 seeds lost separation, vertically kept; without it 4 of 40). With
+    rule 12 the widening still buys the lateral miss.
     """
-    widened = [fly_head_on(s, REALISTIC, k_sigma=2.0, params=THESIS_EDGE) for s in SEEDS]
-    bare = [fly_head_on(s, REALISTIC, k_sigma=0.0, params=THESIS_EDGE) for s in SEEDS]
+    widened = [fly_head_on(s, REALISTIC, k_sigma=2.0, params=THESIS_EDGE_RESTART) for s in SEEDS]
+    bare = [fly_head_on(s, REALISTIC, k_sigma=0.0, params=THESIS_EDGE_RESTART) for s in SEEDS]
     lost_widened = sum(e.separation_lost for e in widened)
     lost_bare = sum(e.separation_lost for e in bare)
     assert lost_widened < lost_bare
-    assert np.median([e.min_horizontal_m for e in widened]) > np.median(
-        [e.min_horizontal_m for e in bare]
-    )
+    for params in (THESIS_EDGE_RESTART, THESIS_EDGE):
+        widened = [fly_head_on(s, REALISTIC, k_sigma=2.0, params=params) for s in SEEDS]
+        bare = [fly_head_on(s, REALISTIC, k_sigma=0.0, params=params) for s in SEEDS]
+        assert np.median([e.min_horizontal_m for e in widened]) > np.median(
+            [e.min_horizontal_m for e in bare]
+        )
 
 
 def test_closed_loop_realistic_track_keeps_separation_in_every_encounter() -> None:

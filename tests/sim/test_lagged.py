@@ -68,3 +68,15 @@ def test_realistic_head_on_that_the_old_hold_lost_keeps_separation(seed: int) ->
     pair = res.pairs[(1, 2)]
     assert pair.kept
     assert pair.min_lateral_m > 40.0
+
+
+def test_realistic_three_ship_that_restarted_its_climb_from_a_report_keeps_separation() -> None:
+    # Seed 88: one tick out of conflict re-initialised aircraft 3's pitch integrator from a
+    # gust's -4 degree report; with its climb latched it descended for 10 s into aircraft 5,
+    # which climbed (a loss of separation with integrator_hold off). Rule 12 keeps the climb.
+    trial = Trial(demo_legs(["three-ship"]), realistic(), seed=88)
+    res = fly(trial)
+    assert all(p.kept for p in res.pairs.values())
+    assert min(p.min_slant_m for p in res.pairs.values()) > 35.0
+    off = fly(replace(trial, params=replace(AvoidanceParams(), integrator_hold=False)))
+    assert not off.pairs[(3, 5)].kept
