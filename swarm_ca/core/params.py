@@ -161,9 +161,9 @@ class AvoidanceParams:
 
     The integrator hold (rule 12) is on for gusts and noisy telemetry: the decentralised
     realistic three-ship of ``benchmarks/study_lag.py`` lost separation in 16 of 300 trials
-    without it and in 11 with it (route deviation p95 123 m instead of 103 m); its ideal plant
-    and its lags alone give the same figures either way, and the thesis scenarios fly the
-    commanded rates, not the Kestrel triple or the setpoint built from it.
+    without it and in 11 with it (route deviation p95 103 m with it, 123 m without); its
+    ideal plant and its lags alone give the same figures either way, and the thesis scenarios
+    fly the commanded rates, not the Kestrel triple or the setpoint built from it.
     """
 
     dmax_m: float = 400.0
