@@ -319,6 +319,12 @@ def flag_row(f: AvoidanceFlags) -> IntArray:
     return np.array(f.as_tuple(), dtype=np.int64)
 
 
+def _engaged(flags: IntArray) -> BoolArray:
+    """Per flag row: a bound or the sense is latched, i.e. the aircraft is in an encounter."""
+    engaged: BoolArray = (flags[:, 3] != 0) | (flags[:, 4] != 0) | (flags[:, 5] != 0)
+    return engaged
+
+
 @dataclass(frozen=True, slots=True)
 class Decision:
     """One aircraft's avoidance decision (commands after coordination and limits)."""
@@ -501,7 +507,7 @@ def evaluate(snap: Snapshot, own: IntArray, flags: IntArray, params: AvoidancePa
     if params.clear_margin is not None:
         # Rule 11: an own-ship with latched choices is in an encounter; it leaves conflict only
         # clear of the grown volumes.
-        engaged = (flags[:, 3] != 0) | (flags[:, 4] != 0) | (flags[:, 5] != 0)
+        engaged = _engaged(flags)
         if engaged.any():
             grow = np.where(engaged[seg], 1.0 + params.clear_margin, 1.0)
             r_lat = r_lat * grow
@@ -740,7 +746,7 @@ def _finish(
     if params.integrator_hold:
         # Rule 12: through a gap in the conflict the integrators keep their values while the
         # encounter's choices are latched.
-        engaged = (flags[:, 3] != 0) | (flags[:, 4] != 0) | (flags[:, 5] != 0)
+        engaged = _engaged(flags)
         pitch_idle = np.where(engaged, prev[:, 1], fpa)
         speed_idle = np.where(engaged, prev[:, 2], speed)
     pitch = np.where(conflict, prev[:, 1] + fpa_rate * params.dt_s, pitch_idle)

@@ -398,16 +398,20 @@ HELD_PITCH_RAD = 0.05
 HELD_SPEED_MPS = 13.0
 
 
-def _step_from(
-    snap: Snapshot, flags: AvoidanceFlags, params: AvoidanceParams = DEFAULT
-) -> FleetDecision:
-    """One step from latched ``flags`` and integrators at the held pitch and speed."""
-    memory = FleetMemory(
+def _held_memory(snap: Snapshot, flags: AvoidanceFlags) -> FleetMemory:
+    """The own-ship's memory: ``flags`` and integrators at the held pitch and speed."""
+    return FleetMemory(
         snap.aircraft.ids,
         np.array([flags.as_tuple()]),
         np.array([[0.0, HELD_PITCH_RAD, HELD_SPEED_MPS]]),
     )
-    _, fd = fleet_step(memory, snap, params)
+
+
+def _step_from(
+    snap: Snapshot, flags: AvoidanceFlags, params: AvoidanceParams = DEFAULT
+) -> FleetDecision:
+    """One step from latched ``flags`` and integrators at the held pitch and speed."""
+    _, fd = fleet_step(_held_memory(snap, flags), snap, params)
     own_memory = AircraftMemory(flags, 0.0, HELD_PITCH_RAD, HELD_SPEED_MPS)
     _, own = decide_own(own_memory, snap, 1, neighbours={}, params=params)
     assert own == fd.for_vehicle(1)
@@ -441,10 +445,7 @@ def test_the_conflict_resumes_from_the_held_integrators(hold: bool) -> None:
     # pitch integrates on from the held value; off, from the descent reported in the gap.
     params = replace(DEFAULT, integrator_hold=hold)
     gap = Snapshot(_descending_own(), _track((45.0, 150.0, 50.0), 14.0, SOUTH, 30.0, 10.0))
-    memory = FleetMemory(
-        gap.aircraft.ids, np.array([LATCHED.as_tuple()]), np.array([[0.0, 0.05, 13.0]])
-    )
-    memory, fd = fleet_step(memory, gap, params)
+    memory, fd = fleet_step(_held_memory(gap, LATCHED), gap, params)
     assert not fd.in_conflict[0]
     back = Snapshot(_descending_own(), _track((10.0, 150.0, 50.0), 14.0, SOUTH, 30.0, 10.0))
     own_memory = memory.get(1)

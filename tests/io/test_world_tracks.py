@@ -453,14 +453,13 @@ def test_closed_loop_widening_is_what_keeps_separation_against_a_noisy_track() -
     12 and k = 0, none of 40 seeds lost separation, vertically kept; without it 4 of 40). With
     rule 12 the widening still buys the lateral miss.
     """
-    widened = [fly_head_on(s, REALISTIC, k_sigma=2.0, params=THESIS_EDGE_RESTART) for s in SEEDS]
-    bare = [fly_head_on(s, REALISTIC, k_sigma=0.0, params=THESIS_EDGE_RESTART) for s in SEEDS]
-    lost_widened = sum(e.separation_lost for e in widened)
-    lost_bare = sum(e.separation_lost for e in bare)
-    assert lost_widened < lost_bare
     for params in (THESIS_EDGE_RESTART, THESIS_EDGE):
         widened = [fly_head_on(s, REALISTIC, k_sigma=2.0, params=params) for s in SEEDS]
         bare = [fly_head_on(s, REALISTIC, k_sigma=0.0, params=params) for s in SEEDS]
+        if params is THESIS_EDGE_RESTART:
+            lost_widened = sum(e.separation_lost for e in widened)
+            lost_bare = sum(e.separation_lost for e in bare)
+            assert lost_widened < lost_bare
         assert np.median([e.min_horizontal_m for e in widened]) > np.median(
             [e.min_horizontal_m for e in bare]
         )
