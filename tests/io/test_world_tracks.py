@@ -444,7 +444,12 @@ def test_closed_loop_late_exact_track_is_propagated_to_the_decision_time() -> No
     assert late.suppressed_echoes > 0
 
 
-def test_closed_loop_widening_is_what_keeps_separation_against_a_noisy_track() -> None:
+@pytest.mark.parametrize(
+    ("params", "fewer_losses"), [(THESIS_EDGE_RESTART, True), (THESIS_EDGE, False)]
+)
+def test_closed_loop_widening_is_what_keeps_separation_against_a_noisy_track(
+    params: AvoidanceParams, fewer_losses: bool
+) -> None:
     """Without rule 3 (k = 0) the same noisy encounters lose separation more often.
 
     Measured as the thesis flies them, at the cone's edge (no clear margin, whose miss is R
@@ -453,16 +458,15 @@ def test_closed_loop_widening_is_what_keeps_separation_against_a_noisy_track() -
     12 and k = 0, none of 40 seeds lost separation, vertically kept; without it 4 of 40). With
     rule 12 the widening still buys the lateral miss.
     """
-    for params in (THESIS_EDGE_RESTART, THESIS_EDGE):
-        widened = [fly_head_on(s, REALISTIC, k_sigma=2.0, params=params) for s in SEEDS]
-        bare = [fly_head_on(s, REALISTIC, k_sigma=0.0, params=params) for s in SEEDS]
-        if params is THESIS_EDGE_RESTART:
-            lost_widened = sum(e.separation_lost for e in widened)
-            lost_bare = sum(e.separation_lost for e in bare)
-            assert lost_widened < lost_bare
-        assert np.median([e.min_horizontal_m for e in widened]) > np.median(
-            [e.min_horizontal_m for e in bare]
-        )
+    widened = [fly_head_on(s, REALISTIC, k_sigma=2.0, params=params) for s in SEEDS]
+    bare = [fly_head_on(s, REALISTIC, k_sigma=0.0, params=params) for s in SEEDS]
+    if fewer_losses:
+        lost_widened = sum(e.separation_lost for e in widened)
+        lost_bare = sum(e.separation_lost for e in bare)
+        assert lost_widened < lost_bare
+    assert np.median([e.min_horizontal_m for e in widened]) > np.median(
+        [e.min_horizontal_m for e in bare]
+    )
 
 
 def test_closed_loop_realistic_track_keeps_separation_in_every_encounter() -> None:
