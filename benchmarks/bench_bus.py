@@ -193,7 +193,7 @@ def orchestrate(args: argparse.Namespace) -> int:
             args.agents // args.groups + (g < args.agents % args.groups) for g in range(args.groups)
         ]
         first = 1
-        groups = []
+        groups: list[subprocess.Popen[bytes]] = []
         for size in sizes:
             group = subprocess.Popen(
                 [

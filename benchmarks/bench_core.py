@@ -72,6 +72,21 @@ OWN = np.array([0])
 FRESH = np.zeros((1, 6), dtype=np.int64)
 
 
+def evaluate_call(snap: Snapshot, params: AvoidanceParams) -> Callable[[], object]:
+    """``evaluate`` of the own-ship ``OWN`` in ``snap``, as a call for :func:`timed`."""
+    return lambda: evaluate(snap, OWN, FRESH, params)
+
+
+def decide_own_call(snap: Snapshot, params: AvoidanceParams) -> Callable[[], object]:
+    """``decide_own`` of aircraft 1 in ``snap`` with a fresh memory, as a call for :func:`timed`."""
+    return lambda: decide_own(AircraftMemory(), snap, 1, neighbours={}, params=params)
+
+
+def fleet_step_call(snap: Snapshot, params: AvoidanceParams) -> Callable[[], object]:
+    """``fleet_step`` of ``snap`` with a fresh memory, as a call for :func:`timed`."""
+    return lambda: fleet_step(FleetMemory.empty(), snap, params)
+
+
 def bench_ownship(quick: bool) -> None:
     print("\n## One own-ship decision against k intruders (production layer)")
     print(
@@ -83,14 +98,9 @@ def bench_ownship(quick: bool) -> None:
     for k in (1, 2, 4, 8, 16, 32, 64, 128, 200) if not quick else (1, 8, 32, 200):
         snap = around_ownship(k)
         loose = around_ownship(k, aimed=False)
-        t_eval = timed(lambda s=snap: evaluate(s, OWN, FRESH, params), repeat=30 if quick else 100)
-        t_loose = timed(
-            lambda s=loose: evaluate(s, OWN, FRESH, params), repeat=30 if quick else 100
-        )
-        t_own = timed(
-            lambda s=snap: decide_own(AircraftMemory(), s, 1, neighbours={}, params=params),
-            repeat=20 if quick else 60,
-        )
+        t_eval = timed(evaluate_call(snap, params), repeat=30 if quick else 100)
+        t_loose = timed(evaluate_call(loose, params), repeat=30 if quick else 100)
+        t_own = timed(decide_own_call(snap, params), repeat=20 if quick else 60)
         print(f"| {k} | {t_eval * 1e3:.3f} | {t_loose * 1e3:.3f} | {t_own * 1e3:.3f} |")
 
 
@@ -107,14 +117,12 @@ def bench_fleet(quick: bool) -> None:
     for n in (10, 100, 500, 1000, 2000) if not quick else (10, 1000, 2000):
         snap = Snapshot.of(traffic(n))
         reps = 5 if n >= 1000 else 15
-        t = timed(lambda s=snap: fleet_step(FleetMemory.empty(), s, params), repeat=reps)
-        t_u = timed(lambda s=snap: fleet_step(FleetMemory.empty(), s, unscreened), repeat=reps)
+        t = timed(fleet_step_call(snap, params), repeat=reps)
+        t_u = timed(fleet_step_call(snap, unscreened), repeat=reps)
         ev = evaluate(snap, np.arange(n), np.zeros((n, 6), np.int64), params)
         t_brute = "(not run: O(N^2))"
         if n <= 500:
-            t_b = timed(
-                lambda s=snap: fleet_step(FleetMemory.empty(), s, brute), repeat=3, warmup=1
-            )
+            t_b = timed(fleet_step_call(snap, brute), repeat=3, warmup=1)
             t_brute = f"{t_b * 1e3:.1f}"
         print(
             f"| {n} | {ev.pair_seg.shape[0]} | {t * 1e3:.2f} | {t / n * 1e6:.1f} | "
@@ -126,7 +134,7 @@ def bench_fleet(quick: bool) -> None:
     print("|---:|---:|---:|---:|---:|")
     for n in (100, 1000) if not quick else (1000,):
         snap = Snapshot.of(traffic(n, neighbours=32.0))
-        t = timed(lambda s=snap: fleet_step(FleetMemory.empty(), s, params), repeat=5)
+        t = timed(fleet_step_call(snap, params), repeat=5)
         ev = evaluate(snap, np.arange(n), np.zeros((n, 6), np.int64), params)
         _, fd = fleet_step(FleetMemory.empty(), snap, params)
         print(
@@ -163,7 +171,7 @@ printf('%s\n', jsonencode(out));
 """
 
 
-def _ccpn_case(k: int, seed: int) -> dict[str, object]:
+def _ccpn_case(k: int, seed: int) -> dict[str, float | list[float]]:
     rng = np.random.default_rng(seed)
     r = rng.uniform(60, 380, k)
     b = rng.uniform(-math.pi, math.pi, k)
@@ -209,32 +217,30 @@ def bench_thesis_vs_octave(quick: bool) -> None:
     mult = _mult_case(10, 13)
     repeat = 20 if quick else 50
 
-    def py_ccpn(c: dict[str, object]) -> Callable[[], object]:
-        arr = {k: np.asarray(v, dtype=float) if isinstance(v, list) else v for k, v in c.items()}
-        n = len(c["x_F"])  # type: ignore[arg-type]
-        args = [
-            arr[k]
-            for k in (
-                "x_O",
-                "y_O",
-                "z_O",
-                "V_O",
-                "vdot",
-                "psi0",
-                "gamma0",
-                "x_F",
-                "y_F",
-                "z_F",
-                "V_F",
-                "vfdot",
-                "psiF",
-                "gammaF",
-                "psidF",
-                "gammadF",
-                "Rl",
-                "VO",
-            )
-        ]
+    def py_ccpn(c: dict[str, float | list[float]]) -> Callable[[], object]:
+        scalar = {k: v for k, v in c.items() if isinstance(v, float)}
+        arr = {k: np.asarray(v, dtype=float) for k, v in c.items() if isinstance(v, list)}
+        n = len(arr["x_F"])
+        args = (
+            scalar["x_O"],
+            scalar["y_O"],
+            scalar["z_O"],
+            scalar["V_O"],
+            scalar["vdot"],
+            scalar["psi0"],
+            scalar["gamma0"],
+            arr["x_F"],
+            arr["y_F"],
+            arr["z_F"],
+            arr["V_F"],
+            arr["vfdot"],
+            arr["psiF"],
+            arr["gammaF"],
+            arr["psidF"],
+            arr["gammadF"],
+            scalar["Rl"],
+            scalar["VO"],
+        )
         return lambda: cc_pn_aa(*args, 0.0, 0.0, 0.0, 0.0, 0.0, np.zeros(n))
 
     zeros = np.zeros(10)

@@ -55,6 +55,7 @@ from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 import msgspec
 import numpy as np
@@ -72,7 +73,7 @@ from swarm_ca.io.bus_config import BusConfig
 from swarm_ca.io.capture import Capture
 from swarm_ca.io.keys import Category, data_key
 from swarm_ca.io.messages import Encoder, VehicleState
-from swarm_ca.io.world import Origin
+from swarm_ca.io.world import Origin, build_snapshot
 
 FLEET = "bench"
 ORIGIN = Origin(39.78, -84.08, 300.0)
@@ -189,9 +190,11 @@ class Marks:
 
 @contextmanager
 def marked_tick_module(marks: Marks) -> Iterator[None]:
-    """Wrap ``swarm_ca.gcs.tick.build_snapshot`` and ``fleet_step`` to mark their calls."""
-    build_snapshot = gcs_tick.build_snapshot
-    step = gcs_tick.fleet_step
+    """Wrap ``swarm_ca.gcs.tick.build_snapshot`` and ``fleet_step`` to mark their calls.
+
+    The wrapped functions are the ones the module imports (``swarm_ca.io.world.build_snapshot``,
+    ``swarm_ca.core.fleet_step``); it does not re-export them, hence ``mock.patch.object``.
+    """
 
     def marked_build_snapshot(*args: Any, **kwargs: Any) -> Any:
         marks.snapshot_in = time.perf_counter()
@@ -204,17 +207,15 @@ def marked_tick_module(marks: Marks) -> Iterator[None]:
         marks.fleet_args = (memory, snapshot, params)
         marks.fleet_in = time.perf_counter()
         try:
-            return step(memory, snapshot, params)
+            return fleet_step(memory, snapshot, params)
         finally:
             marks.fleet_out = time.perf_counter()
 
-    gcs_tick.build_snapshot = marked_build_snapshot
-    gcs_tick.fleet_step = marked_fleet_step
-    try:
+    with (
+        mock.patch.object(gcs_tick, "build_snapshot", marked_build_snapshot),
+        mock.patch.object(gcs_tick, "fleet_step", marked_fleet_step),
+    ):
         yield
-    finally:
-        gcs_tick.build_snapshot = build_snapshot
-        gcs_tick.fleet_step = step
 
 
 class MarkedBus:
@@ -466,6 +467,7 @@ def bluesky_states(states: dict[int, list[Tick]], path: Path) -> None:
         arrays[f"vn_{n}"] = vel[:, :, 0]
         arrays[f"ve_{n}"] = vel[:, :, 1]
         arrays[f"vs_{n}"] = -vel[:, :, 2]
+    # numpy's stub: a **dict's values are checked against savez's keyword-only allow_pickle (bool).
     np.savez(path, sizes=np.array(sorted(states)), **arrays)  # type: ignore[arg-type]
 
 

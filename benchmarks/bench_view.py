@@ -29,7 +29,7 @@ import numpy as np
 
 from swarm_ca.core import AvoidanceParams, FleetMemory, Snapshot, Traffic, fleet_step
 from swarm_ca.core.display import active_cone_bounds
-from swarm_ca.gcs.view import OperatorView, ViewOptions, commands_of, conflicts_of
+from swarm_ca.gcs.view import CommandScope, OperatorView, ViewOptions, commands_of, conflicts_of
 
 RATE_HZ = 10.0
 T0_NS = 1_700_000_000_000_000_000
@@ -52,7 +52,9 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
-def run(n: int, *, seconds: float, decimate: int, scope: str, web: bool, out: Path) -> None:
+def run(
+    n: int, *, seconds: float, decimate: int, scope: CommandScope, web: bool, out: Path
+) -> None:
     pos, vel = fleet(n, seed=n)
     ids = np.arange(1, n + 1)
     modes = {int(v): "AUTO" for v in ids}

@@ -174,6 +174,9 @@ def main() -> int:
         )
         return lambda: collision_cone(*args, exact_slow_ownship=False)
 
+    def calls_200(call: Callable[[], object]) -> Callable[[], object]:
+        return lambda: [call() for _ in range(200)]
+
     scalar_args = [tuple(r[k] for k in KEYS) for r in rows]
     scalar = best_of(lambda: [_scalar_cone(*a) for a in scalar_args]) / len(rows)
     print(
@@ -185,7 +188,7 @@ def main() -> int:
     print("|---|---:|---:|---:|")
     for n in (1, 16, 64):
         call = numpy_rows(n)
-        t = best_of(lambda c=call: [c() for _ in range(200)]) / 200
+        t = best_of(calls_200(call)) / 200
         print(f"| numpy `collision_cone` | {n} | {t * 1e6:.1f} | {t / n * 1e6:.2f} |")
     print(f"| plain floats, one call per cone | 1 | {scalar * 1e6:.2f} | {scalar * 1e6:.2f} |")
     octave = octave_per_cone(rows)

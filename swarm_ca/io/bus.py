@@ -380,7 +380,7 @@ class ZenohBus:
         self._subscribers.clear()
         self._publishers.clear()
         self._liveliness_subscriber = None
-        self._session.close()  # type: ignore[no-untyped-call]  # zenoh's stub lacks "-> None"
+        self._session.close()
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         # A Zenoh thread: update the set, hand the event to the loop, never raise.

@@ -107,7 +107,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             while not stop.wait(_POLL_S):
                 pass
         finally:
-            session.close()  # type: ignore[no-untyped-call]  # zenoh's stub lacks "-> None"
+            session.close()
         print("swarm-ca router stopped", flush=True)
         return 0
     finally:

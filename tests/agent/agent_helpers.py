@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Unpack
 
 import msgspec
 import numpy as np
+from numpy.typing import NDArray
+from testkit.typed import AgentOptions
 
 from swarm_ca.agent.config import AgentConfig
 from swarm_ca.agent.tick import OwnReport, TickInput
@@ -21,6 +24,8 @@ ORIGIN = Origin(39.78, -84.08, 300.0)
 T0_NS = 1_800_000_000_000_000_000
 DT_NS = 100_000_000
 
+FloatArray = NDArray[np.float64]
+
 
 @dataclass(frozen=True, slots=True)
 class Flyer:
@@ -31,12 +36,12 @@ class Flyer:
     course_deg: float
     speed_mps: float = 14.0
 
-    def vel_enu(self) -> np.ndarray:
+    def vel_enu(self) -> FloatArray:
         c = math.radians(self.course_deg)
-        return np.array([math.sin(c), math.cos(c), 0.0]) * self.speed_mps
+        return np.array([math.sin(c), math.cos(c), 0.0], dtype=np.float64) * self.speed_mps
 
-    def position(self, t_s: float) -> np.ndarray:
-        return np.array(self.start_enu_m) + self.vel_enu() * t_s
+    def position(self, t_s: float) -> FloatArray:
+        return np.array(self.start_enu_m, dtype=np.float64) + self.vel_enu() * t_s
 
     def turned(self, at_s: float, course_deg: float) -> Flyer:
         """The same aircraft after turning instantly to ``course_deg`` at ``at_s``."""
@@ -98,7 +103,7 @@ def intent_sample(intent: Intent, t_s: float) -> Sample:
     return sample(Category.INTENT, intent.vehicle_id, msgspec.msgpack.encode(intent), t_s)
 
 
-def config(vehicle_id: int = 1, **kw: object) -> AgentConfig:
+def config(vehicle_id: int = 1, **kw: Unpack[AgentOptions]) -> AgentConfig:
     return AgentConfig(
         vehicle_id=vehicle_id,
         fleet=FLEET,
@@ -106,7 +111,7 @@ def config(vehicle_id: int = 1, **kw: object) -> AgentConfig:
         origin=ORIGIN,
         bus=BusConfig(mode="client"),
         **kw,
-    )  # type: ignore[arg-type]
+    )
 
 
 def head_on(distance_m: float = 600.0) -> tuple[Flyer, Flyer]:

@@ -33,6 +33,11 @@ class VirtualClock:
         return self.t_s
 
 
+def _state(link: FakeAutopilotLink) -> AvoidanceState:
+    """The link's state, read afresh: mypy keeps a property narrowed across calls that change it."""
+    return link.avoidance_state
+
+
 def telemetry(flyer: Flyer, t_s: float, mode: str) -> Telemetry:
     r = flyer.report(t_s)
     return Telemetry(
@@ -128,8 +133,9 @@ async def test_someone_else_taking_the_vehicle_is_respected_for_the_encounter() 
     for _ in range(30):  # still in conflict: the agent must not take control back
         await trial.step(k)
         k += 1
-        assert link.avoidance_state is AvoidanceState.YIELDED
+        assert _state(link) is AvoidanceState.YIELDED
         assert trial.shell.last_decision is not None
+    assert trial.shell.last_decision is not None
     assert trial.shell.last_decision.in_conflict
     assert len(link.setpoints) == n_setpoints
     assert link.mode == "RTL"
@@ -138,7 +144,7 @@ async def test_someone_else_taking_the_vehicle_is_respected_for_the_encounter() 
     while not trial.shell.last_decision.encounter_over:
         await trial.step(k)
         k += 1
-    assert link.avoidance_state is AvoidanceState.IDLE
+    assert _state(link) is AvoidanceState.IDLE
     assert link.mode == "RTL"
     assert trial.shell.commander.counters.entered == 1
 

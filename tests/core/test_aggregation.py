@@ -156,7 +156,9 @@ def test_octave_mod_port_matches_octave() -> None:
 @given(st.floats(-50.0, 50.0, allow_subnormal=False) | st.integers(-8, 8).map(lambda k: k * TWO_PI))
 def test_mod_2pi_is_octave_mod(x: float) -> None:
     assert float(mod_2pi(np.array([x]))[0]) == octave_mod(x)
-    assert float(mod_2pi(x)) == octave_mod(x)  # scalars too
+    # Scalars too, as a 0-d array: mod_2pi is typed for float64 arrays (and converts any input
+    # with np.asarray first, so a float and its 0-d array are computed alike).
+    assert float(mod_2pi(np.asarray(x, dtype=np.float64))) == octave_mod(x)
 
 
 @PROPERTY

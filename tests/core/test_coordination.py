@@ -28,6 +28,8 @@ from swarm_ca.core.coordination import clusters, coordinate_vertical
 DEFAULT = AvoidanceParams()
 DT_S = 0.1
 PROPERTY = settings(max_examples=60, deadline=None)
+# (ids, in_conflict, cmd, edges, latched), the arguments of _coordinate and production_rule.
+Graph = tuple[list[int], list[bool], list[float], list[tuple[int, int]], list[int]]
 
 
 def _sign(x: float) -> int:
@@ -160,7 +162,7 @@ def test_thesis_rule_matches_the_listing(rows: list[tuple[bool, float]]) -> None
 
 # -------------------------------------------------------------------------- production rule
 @st.composite
-def conflict_graphs(draw: st.DrawFn) -> tuple[list[int], list[bool], list[float], list, list]:
+def conflict_graphs(draw: st.DrawFn) -> Graph:
     n = draw(st.integers(0, 9))
     ids = draw(st.lists(st.integers(1, 2**32 - 1), min_size=n, max_size=n, unique=True))
     in_conflict = draw(st.lists(st.booleans(), min_size=n, max_size=n))
@@ -173,7 +175,7 @@ def conflict_graphs(draw: st.DrawFn) -> tuple[list[int], list[bool], list[float]
 
 @PROPERTY
 @given(conflict_graphs())
-def test_clusters_are_connected_components(graph: tuple) -> None:
+def test_clusters_are_connected_components(graph: Graph) -> None:
     _, in_conflict, _, edges, _ = graph
     n = len(in_conflict)
     got = clusters(
@@ -184,7 +186,7 @@ def test_clusters_are_connected_components(graph: tuple) -> None:
 
 @PROPERTY
 @given(conflict_graphs())
-def test_production_rule_matches_its_rules_block(graph: tuple) -> None:
+def test_production_rule_matches_its_rules_block(graph: Graph) -> None:
     ids, in_conflict, cmd, edges, latched = graph
     fpa, sense, _ = _coordinate(ids, in_conflict, cmd, edges, latched)
     want_fpa, want_sense = production_rule(ids, in_conflict, cmd, edges, latched)
@@ -193,7 +195,7 @@ def test_production_rule_matches_its_rules_block(graph: tuple) -> None:
 
 
 @st.composite
-def large_clusters(draw: st.DrawFn) -> tuple[list[int], list[bool], list[float], list, list]:
+def large_clusters(draw: st.DrawFn) -> Graph:
     """Up to 60 aircraft, mostly in conflict, in a few dense clusters.
 
     Zero commands of both signs, and many zero and latched senses.
@@ -219,7 +221,7 @@ def large_clusters(draw: st.DrawFn) -> tuple[list[int], list[bool], list[float],
 @settings(max_examples=100, deadline=None)
 @given(large_clusters())
 def test_production_rule_matches_its_rules_block_bit_for_bit_in_large_clusters(
-    graph: tuple,
+    graph: Graph,
 ) -> None:
     # One pass per cluster against the listing's visit of every pair: the same senses, and
     # the same commands down to the sign of a zero.
@@ -233,7 +235,7 @@ def test_production_rule_matches_its_rules_block_bit_for_bit_in_large_clusters(
 
 @PROPERTY
 @given(conflict_graphs())
-def test_final_sense_follows_from_own_command_and_lower_ids(graph: tuple) -> None:
+def test_final_sense_follows_from_own_command_and_lower_ids(graph: Graph) -> None:
     # Each aircraft's final sense is a function of its own command (or latch) and the final
     # senses of the members visited before it (the latched ones, then the lower-id unlatched
     # ones), and of nothing else.

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from numpy.typing import NDArray
 from oracle_vectors import load_cases
 
 from swarm_ca.core.aggregation import (
@@ -211,12 +212,17 @@ def _random_pairs(n: int, seed: int) -> PairKinematics:
     )
 
 
-def _los_elevation_rad(k: PairKinematics, t_s: float) -> np.ndarray:
+def _los_elevation_rad(k: PairKinematics, t_s: float) -> NDArray[np.float64]:
     """atan2(dz, rh) after t_s of straight flight at constant velocity."""
 
-    def velocity(speed: np.ndarray, course: np.ndarray, fpa: np.ndarray) -> np.ndarray:
-        return speed * np.stack(
-            (np.cos(course) * np.cos(fpa), np.sin(course) * np.cos(fpa), np.sin(fpa))
+    def velocity(
+        speed: NDArray[np.float64], course: NDArray[np.float64], fpa: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        # Already float64; asarray gives the type numpy's ufunc stubs (dtype[Any]) do not.
+        return np.asarray(
+            speed
+            * np.stack((np.cos(course) * np.cos(fpa), np.sin(course) * np.cos(fpa), np.sin(fpa))),
+            dtype=np.float64,
         )
 
     rel_vel = velocity(k.speed_mps, k.course_rad, k.fpa_rad) - velocity(
@@ -314,7 +320,15 @@ def test_k3_lists_the_intruder_whose_cone_contains_the_heading() -> None:
 
 
 def _mult_args(inputs: dict[str, Any]) -> list[Any]:
-    names = ("V_ALL", "x_ALL", "y_ALL", "z_ALL", "alpha_ALL", "gamma_ALL", "vdot_ALL")
+    names: tuple[str, ...] = (
+        "V_ALL",
+        "x_ALL",
+        "y_ALL",
+        "z_ALL",
+        "alpha_ALL",
+        "gamma_ALL",
+        "vdot_ALL",
+    )
     names += ("alphadot_ALL", "gammadot_ALL")
     args: list[Any] = [float(inputs[k]) for k in ("Rl", "VO", "DMAX", "dt")]
     args += [np.ravel(inputs[k]).astype(float) for k in names]
@@ -435,7 +449,16 @@ def test_k5_pitch_command_follows_the_coordinated_rate() -> None:
     +0.013467..]; 'K5' gives tcK_2 = +0.0013467562220169662.
     """
     zeros = [0.0, 0.0]
-    args = [R_LAT_M, VO_M, 400.0, 0.1, [14.0, 14.0], [140.0, -140.0], [0.0, 0.0], [-4.0, -4.5]]
+    args: list[Any] = [
+        R_LAT_M,
+        VO_M,
+        400.0,
+        0.1,
+        [14.0, 14.0],
+        [140.0, -140.0],
+        [0.0, 0.0],
+        [-4.0, -4.5],
+    ]
     args += [[math.pi, 0.0], zeros, zeros, zeros, zeros]
     args += [[14.0], [0.0], [-140.0], [0.0], [HALF_PI], [0.0], [0.0], [0.0], [0.0]]
     thesis = MultUasAA()(*args)
@@ -531,7 +554,7 @@ def test_k6_state_grows_by_two_uas_in_one_call() -> None:
     f = MultUasAA(corrected=True)
     f(*start)
     out = f(*grown)
-    want = {
+    want: dict[int, list[float]] = {
         0: [-0.045485047998072577, 0.0, -0.052698196694738748, 0.0],
         1: [0.0093452826762308715, 0.0, -0.060816983230216344, 0.0],
         2: [-0.15010146579753783, 0.0, -0.24692242849998045, 0.0],

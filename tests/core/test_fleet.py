@@ -324,9 +324,9 @@ def test_the_clear_screen_decides_as_the_full_decision(
     for k in range(4):
         truth = random_snapshot(rng, 12, 3, meet_in_s=float(rng.uniform(8.0, 25.0)))
         if k % 2:
-            a = truth.aircraft
+            ac = truth.aircraft
             truth = Snapshot(
-                Traffic.create(a.ids, a.pos_enu_m, np.full(len(a), 14.0), a.course_rad),
+                Traffic.create(ac.ids, ac.pos_enu_m, np.full(len(ac), 14.0), ac.course_rad),
                 truth.tracks,
             )
         encounters.append((truth, np.random.default_rng(seed * 10 + k)))

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
+from numpy.typing import NDArray
 
 from sim.scenarios import thesis_scenario
 from swarm_ca.core import (
@@ -251,7 +252,7 @@ def _margins_ok(snap: Snapshot, memory: FleetMemory, params: AvoidanceParams) ->
 
 
 def _perturbed(t: Traffic, rng: np.random.Generator, rel: float) -> Traffic:
-    def p(a: np.ndarray) -> np.ndarray:
+    def p(a: NDArray[np.float64]) -> NDArray[np.float64]:
         return a * (1.0 + rel * rng.standard_normal(a.shape)) + rel * rng.standard_normal(a.shape)
 
     return Traffic.create(
@@ -406,7 +407,9 @@ ROTATIONS_DEG = [0.0, 17.3, 45.0, 123.4, 271.0]
 SYMMETRIC = [("headon", 150.0), ("converging", 180.0), ("threeship", 200.0)]
 
 
-def _scenario(name: str, distance_m: float, rot_deg: float, offset: tuple[float, ...]) -> Snapshot:
+def _scenario(
+    name: str, distance_m: float, rot_deg: float, offset: tuple[float, float, float]
+) -> Snapshot:
     sc = thesis_scenario(
         name, rot_rad=math.radians(rot_deg), distance_m=distance_m, offset_enu_m=offset
     )

@@ -241,9 +241,9 @@ def test_fleet_step_options_off_is_corrected_mult_uas_aa(case_no: int) -> None:
     lists_h, lists_v = _oracle_lists(case, "cflct_array"), _oracle_lists(case, "cflct_arrayv")
     for i in range(n):
         dec = fd.for_vehicle(i + 1)
-        want = sorted(set(lists_h[i]) | set(lists_v[i])) if conflict[i] else []
+        want_p = sorted(set(lists_h[i]) | set(lists_v[i])) if conflict[i] else []
         got_p = sorted([*dec.conflict_vehicle_ids, *(-t for t in dec.conflict_track_ids)])
-        assert got_p == want
+        assert got_p == want_p
 
     # Coordinated commands.
     lists = [sorted(set(lists_h[i]) | set(lists_v[i])) for i in range(n)]

@@ -40,6 +40,7 @@ def check(query: np.ndarray, target: np.ndarray, radius_m: float | None) -> int:
 
 # Integer coordinates: every squared distance is exact, so points exactly at the radius are
 # tested for "<=" without rounding in either implementation.
+GridPoint = tuple[int, int, int]
 grid_points = st.lists(
     st.tuples(st.integers(-40, 40), st.integers(-40, 40), st.integers(-5, 5)), max_size=25
 )
@@ -47,7 +48,7 @@ grid_points = st.lists(
 
 @PROPERTY
 @given(grid_points, grid_points, st.integers(1, 30) | st.none())
-def test_small_integer_sets(q: list, t: list, radius: int | None) -> None:
+def test_small_integer_sets(q: list[GridPoint], t: list[GridPoint], radius: int | None) -> None:
     query = np.array(q, dtype=np.float64).reshape(-1, 3)
     target = np.array(t, dtype=np.float64).reshape(-1, 3)
     check(query, target, None if radius is None else float(radius))
@@ -55,7 +56,7 @@ def test_small_integer_sets(q: list, t: list, radius: int | None) -> None:
 
 @PROPERTY
 @given(grid_points, st.integers(1, 30))
-def test_a_set_against_itself_with_duplicates(q: list, radius: int) -> None:
+def test_a_set_against_itself_with_duplicates(q: list[GridPoint], radius: int) -> None:
     # Duplicated points (the own-ships are among the targets): every point finds itself.
     pts = np.array(q + q[: len(q) // 2], dtype=np.float64).reshape(-1, 3)
     check(pts, pts, float(radius))

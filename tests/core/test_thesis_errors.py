@@ -9,10 +9,12 @@ corrected mode defines most of them. Reference numbers were computed with the Oc
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import pytest
+from numpy.typing import ArrayLike
 from oracle_vectors import load_cases
 
 from swarm_ca.core.thesis import MultUasAA, ThesisCodeError, cc_pn_aa
@@ -147,7 +149,7 @@ PLUS_TWO = _mult_args(
 )
 
 # Octave: clear mult_uas_aa; mult_uas_aa(START...); mult_uas_aa(PLUS_ONE...).
-PLUS_ONE_THESIS = {
+PLUS_ONE_THESIS: dict[str, list[float]] = {
     "alphadotc": [0.0, 0.0, -0.0041283231637051221],
     "gammadotc": [0.0, 0.0, -0.001455016256087813],
     "vdotc": [0.0, 0.0, -0.01510792259633402],
@@ -163,7 +165,7 @@ PLUS_ONE_THESIS = {
     "state.tcK": [0.0, 0.0, 0.019854498374391218],
     "state.vcK": [14.0, 14.0, 11.998489207740366],
 }
-PLUS_ONE_CORRECTED = {
+PLUS_ONE_CORRECTED: dict[str, list[float]] = {
     "alphadotc": [-0.045485047998072577, 0.0, -0.052698196694738748],
     "gammadotc": [0.0093452826762308715, 0.0, -0.060816983230216344],
     "vdotc": [-0.15010146579753783, 0.0, -0.24692242849998045],
@@ -252,7 +254,7 @@ def test_corrected_cc_pn_aa_is_finite_with_an_intruder_within_r() -> None:
 
 
 def test_mult_uas_aa_complex_p_raises_in_thesis_mode_and_runs_corrected() -> None:
-    args = [
+    args: list[Any] = [
         *_mult_args([14.0, 14.0], [0.0, 20.0], [0.0, 0.0], [0.0, 15.0], [0.0, math.pi]),
         *_noncoop(14.0, 300.0, 10.0, 3.0, math.pi),
     ]
@@ -309,7 +311,7 @@ def test_corrected_mode_runs_with_an_intruder_exactly_abeam() -> None:
 def test_stationary_intruder_raises(corrected: bool) -> None:
     with pytest.raises(ThesisCodeError, match=r"stationary.*V_F = 0"):
         _ccpn([(200.0, 0.0, 3.0, 0.0, math.pi)], corrected=corrected)
-    args = [
+    args: list[Any] = [
         *_mult_args([14.0, 14.0], [0.0, 100.0], [0.0, 800.0], [0.0, 0.0], [0.0, 0.0]),
         *_noncoop(0.0, 200.0, 0.0, 3.0, math.pi),
     ]
@@ -401,7 +403,7 @@ MULT_IN = (
     "gammadot_ALL",
 )
 NONCOOP_IN = ("V", "x", "y", "z", "beta", "chi", "vdot", "betadot", "chidot")
-CONTAINERS = {
+CONTAINERS: dict[str, Callable[[Any], ArrayLike]] = {
     "list": lambda v: np.asarray(v, dtype=float).ravel().tolist(),
     "tuple": lambda v: tuple(np.asarray(v, dtype=float).ravel().tolist()),
     "array": lambda v: np.asarray(v, dtype=float).ravel(),
@@ -422,12 +424,10 @@ def _same(a: list[np.ndarray], b: list[np.ndarray]) -> None:
 def test_cc_pn_aa_gives_identical_results_for_lists_tuples_and_arrays() -> None:
     for case in _load("cc_pn_aa.json", 40):
         inp = case["inputs"]
-        results = {
-            name: _flat_out(
-                cc_pn_aa(*(wrap(inp[k]) if k in CCPN_VEC else float(inp[k]) for k in CCPN_IN))
-            )
-            for name, wrap in CONTAINERS.items()
-        }
+        results = {}
+        for name, wrap in CONTAINERS.items():
+            args: list[Any] = [wrap(inp[k]) if k in CCPN_VEC else float(inp[k]) for k in CCPN_IN]
+            results[name] = _flat_out(cc_pn_aa(*args))
         for name in ("list", "tuple", "column"):
             _same(results[name], results["array"])
 
@@ -436,9 +436,10 @@ def test_cc_pn_aa_accepts_a_bare_number_for_a_single_intruder() -> None:
     case = next(c for c in _load("cc_pn_aa.json", 375) if np.size(c["inputs"]["x_F"]) == 1)
     inp = case["inputs"]
     bare = cc_pn_aa(*(float(np.ravel(inp[k])[0]) for k in CCPN_IN))
-    wrapped = cc_pn_aa(
-        *(np.ravel(inp[k]).astype(float) if k in CCPN_VEC else float(inp[k]) for k in CCPN_IN)
-    )
+    args: list[Any] = [
+        np.ravel(inp[k]).astype(float) if k in CCPN_VEC else float(inp[k]) for k in CCPN_IN
+    ]
+    wrapped = cc_pn_aa(*args)
     _same(_flat_out(bare), _flat_out(wrapped))
 
 
@@ -447,7 +448,7 @@ def test_mult_uas_aa_gives_identical_results_for_lists_tuples_and_arrays() -> No
         inp = case["inputs"]
         results = {}
         for name, wrap in CONTAINERS.items():
-            args = [
+            args: list[Any] = [
                 float(inp[k]) if k in ("Rl", "VO", "DMAX", "dt") else wrap(inp[k]) for k in MULT_IN
             ]
             if inp.get("noncoop"):

@@ -11,27 +11,51 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TypedDict, Unpack
 
 import msgspec
 import numpy as np
+from numpy.typing import NDArray
+from testkit.typed import AgentOptions
 
 from swarm_ca.agent.config import AgentConfig
 from swarm_ca.agent.tick import AgentCore, OwnReport, TickDecision, TickInput
-from swarm_ca.gcs.config import GcsConfig
+from swarm_ca.core import AvoidanceParams
+from swarm_ca.gcs.config import GcsConfig, HubConfig, ViewConfig
 from swarm_ca.gcs.tick import BridgedReport, GcsCore, GcsTickInput, GcsTickOutput
 from swarm_ca.io.bus_config import BusConfig
 from swarm_ca.io.capture import Outgoing, Sample
 from swarm_ca.io.keys import Category, data_key
 from swarm_ca.io.messages import Encoder, VehicleState
-from swarm_ca.io.world import Origin
+from swarm_ca.io.world import Origin, TrackPolicy
 
 FLEET = "test"
 ORIGIN = Origin(39.78, -84.08, 300.0)
 T0_NS = 1_800_000_000_000_000_000
 DT_S = 0.1
 
+FloatArray = NDArray[np.float64]
 
-def agent_config(vehicle_id: int, **kw: object) -> AgentConfig:
+
+class GcsOptions(TypedDict, total=False):
+    """The :class:`GcsConfig` fields a test may set through :func:`gcs_config`."""
+
+    rate_hz: float
+    max_age_s: float
+    max_future_s: float
+    command_validity_s: float
+    clear_hysteresis_s: float
+    command_ids: frozenset[int]
+    bus: BusConfig
+    hub: HubConfig | None
+    view: ViewConfig
+    avoidance: AvoidanceParams
+    tracks: TrackPolicy
+    log: Path | None
+
+
+def agent_config(vehicle_id: int, **kw: Unpack[AgentOptions]) -> AgentConfig:
     return AgentConfig(
         vehicle_id=vehicle_id,
         fleet=FLEET,
@@ -39,11 +63,11 @@ def agent_config(vehicle_id: int, **kw: object) -> AgentConfig:
         origin=ORIGIN,
         bus=BusConfig(mode="client"),
         **kw,
-    )  # type: ignore[arg-type]
+    )
 
 
-def gcs_config(**kw: object) -> GcsConfig:
-    return GcsConfig(fleet=FLEET, gcs_id=900, origin=ORIGIN, **kw)  # type: ignore[arg-type]
+def gcs_config(**kw: Unpack[GcsOptions]) -> GcsConfig:
+    return GcsConfig(fleet=FLEET, gcs_id=900, origin=ORIGIN, **kw)
 
 
 def now_ns(t_s: float) -> int:
@@ -60,18 +84,18 @@ def to_samples(out: list[Outgoing], t_s: float) -> list[Sample]:
 @dataclass(slots=True)
 class Aircraft:
     vehicle_id: int
-    pos_enu_m: np.ndarray
+    pos_enu_m: FloatArray
     course_deg: float
     """Mission course, clockwise from north."""
     speed_mps: float = 14.0
-    vel_enu_mps: np.ndarray = field(init=False)
+    vel_enu_mps: FloatArray = field(init=False)
 
     def __post_init__(self) -> None:
         self.vel_enu_mps = self.mission_velocity()
 
-    def mission_velocity(self) -> np.ndarray:
+    def mission_velocity(self) -> FloatArray:
         c = math.radians(self.course_deg)
-        return np.array([math.sin(c), math.cos(c), 0.0]) * self.speed_mps
+        return np.array([math.sin(c), math.cos(c), 0.0], dtype=np.float64) * self.speed_mps
 
     def report(self, t_s: float) -> OwnReport:
         lat, lon, alt = ORIGIN.to_geodetic(self.pos_enu_m[None, :])
@@ -142,8 +166,8 @@ class Trial:
     """Agents (one per aircraft) and an optional ground station, in virtual time."""
 
     aircraft: list[Aircraft]
-    agent_kw: dict[str, object] = field(default_factory=dict)
-    gcs_kw: dict[str, object] = field(default_factory=dict)
+    agent_kw: AgentOptions = field(default_factory=AgentOptions)
+    gcs_kw: GcsOptions = field(default_factory=GcsOptions)
     agents: dict[int, AgentCore] = field(init=False)
     gcs: GcsCore | None = None
     gcs_ticking: bool = True
@@ -156,7 +180,7 @@ class Trial:
     _encoders: dict[int, Encoder] = field(default_factory=dict)
     history: list[dict[int, TickDecision]] = field(default_factory=list)
     gcs_history: list[GcsTickOutput | None] = field(default_factory=list)
-    positions: list[np.ndarray] = field(default_factory=list)
+    positions: list[FloatArray] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.agents = {

@@ -69,7 +69,9 @@ def test_a_changed_command_is_found(tmp_path: Path) -> None:
     assert (res.mismatches, res.first_mismatch) == (1, k - 1)
 
 
-def test_swarm_ca_replay_tells_the_two_logs_apart(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_swarm_ca_replay_tells_the_two_logs_apart(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = tmp_path / "gcs.tlog"
     _fly(path, ticks=50)
     assert cli_main(["replay", str(path)]) == 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import TypedDict
 
 import msgspec
 import numpy as np
@@ -312,6 +313,14 @@ def test_published_commands_reach_an_agent_and_are_followed() -> None:
     assert d.source == "gcs"
 
 
+class BadSettings(TypedDict, total=False):
+    """The :class:`GcsConfig` fields the bad-configuration cases set."""
+
+    command_validity_s: float
+    gcs_id: int
+    rate_hz: float
+
+
 @pytest.mark.parametrize(
     ("kw", "text"),
     [
@@ -321,9 +330,9 @@ def test_published_commands_reach_an_agent_and_are_followed() -> None:
         ({"rate_hz": -1.0}, "rate_hz"),
     ],
 )
-def test_bad_configuration_says_what_to_fix(kw: dict[str, object], text: str) -> None:
+def test_bad_configuration_says_what_to_fix(kw: BadSettings, text: str) -> None:
     with pytest.raises(ConfigError, match=text):
-        GcsConfig(fleet=FLEET, **kw)  # type: ignore[arg-type]
+        GcsConfig(fleet=FLEET, **kw)
 
 
 def _intent(vid: int, *, sense: int, following: bool, t_s: float) -> Sample:

@@ -683,7 +683,7 @@ def test_swarm_ca_view_watches_a_real_bus_serves_and_saves_and_stops_on_sigint(
     )
     try:
         assert proc.stdout is not None
-        head = []
+        head: list[str] = []
         while not (head and head[-1].startswith("swarm-ca view: web viewer at")):
             line = proc.stdout.readline()
             assert line, "".join(head)

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from typing import Unpack
+
 import numpy as np
+from testkit.typed import VehicleConfigExtras
 
 from sim.vehicle import (
     ARDUCOPTER,
@@ -28,6 +31,15 @@ PERSONALITY: dict[str, Personality] = {
 }
 
 
+class VehicleOptions(VehicleConfigExtras, total=False):
+    """What :func:`harness` passes on to :func:`vehicle`."""
+
+    now_s: float
+    system_id: int
+    course_deg: float
+    seed: int
+
+
 def vehicle(
     personality: Personality = ARDUCOPTER,
     *,
@@ -36,7 +48,7 @@ def vehicle(
     system_id: int = 1,
     course_deg: float = 90.0,
     seed: int = 0,
-    **kw: object,
+    **kw: Unpack[VehicleConfigExtras],
 ) -> VehicleCore:
     """A vehicle flying a 2 km leg through HOME, in its mission mode."""
     route = Route.leg(HOME, course_deg=course_deg, length_m=2000.0, alt_rel_m=50.0)
@@ -49,7 +61,7 @@ def vehicle(
         start_in_auto=True,
         cruise_speed_mps=14.0,
         **kw,
-    )  # type: ignore[arg-type]
+    )
     return VehicleCore(cfg, rng=np.random.default_rng(seed), now_s=now_s)
 
 
@@ -60,7 +72,7 @@ def harness(
     config: SessionConfig | None = None,
     warmup_s: float = 1.0,
     step_s: float = 0.005,
-    **kw: object,
+    **kw: Unpack[VehicleOptions],
 ) -> SessionHarness:
     """A link session connected to a vehicle, warmed up (heartbeat and streams running)."""
     h = SessionHarness(

@@ -20,6 +20,11 @@ def machine(mode: str = "AUTO") -> AvoidanceMachine:
     return m
 
 
+def _state(m: AvoidanceMachine) -> AvoidanceState:
+    """``m.state``, read afresh: mypy keeps it narrowed across the calls that change it."""
+    return m.state
+
+
 def test_rule1_enter_only_from_the_mission_mode_and_armed() -> None:
     m = machine("LOITER")
     out = m.enter(1.0, armed=True)
@@ -49,7 +54,7 @@ def test_rule2_entering_becomes_active_on_ack_or_heartbeat_and_idle_on_refusal()
     m.on_mode(1.01, "AUTO")  # still the old mode: not someone else's
     assert m.state is S.ENTERING
     m.on_mode_answer(1.02, "GUIDED", accepted=True, detail="ACCEPTED")
-    assert m.state is S.ACTIVE
+    assert _state(m) is S.ACTIVE
     m = machine()
     m.enter(1.0, armed=True)
     m.on_mode(1.02, "GUIDED")
@@ -79,7 +84,7 @@ def test_rule4_someone_elses_mode_yields_and_rule5_until_the_encounter_ends() ->
     assert out is not None
     assert out.state is S.YIELDED
     m.end_encounter(7.0)
-    assert m.state is S.IDLE
+    assert _state(m) is S.IDLE
     assert m.enter(8.0, armed=True) is None
 
 
@@ -95,7 +100,7 @@ def test_rule4_applies_while_entering_and_returning() -> None:
     m.on_mode(3.01, "GUIDED")  # not switched yet
     assert m.state is S.RETURNING
     m.on_mode(3.02, "RTL")
-    assert m.state is S.YIELDED
+    assert _state(m) is S.YIELDED
 
 
 def test_rule6_end_hands_back_to_the_mode_it_left() -> None:
@@ -107,7 +112,7 @@ def test_rule6_end_hands_back_to_the_mode_it_left() -> None:
     assert m.wanted_mode == "AUTO"
     assert not m.streaming
     m.on_mode(3.02, "AUTO")
-    assert m.state is S.IDLE
+    assert _state(m) is S.IDLE
     assert m.end(4.0) is not None  # nothing to hand back
 
 

@@ -7,6 +7,7 @@ import math
 import pytest
 from autopilot_helpers import HOME, calm, harness
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from testkit.typed import MavMessage
 
 from sim.vehicle.harness import SessionHarness
 from swarm_ca.io.autopilot import (
@@ -19,6 +20,8 @@ from swarm_ca.io.autopilot import (
     ModeSource,
     PlaneGuidedTargets,
     SessionConfig,
+    Setpoint,
+    VehicleSession,
     VelocityNed,
 )
 
@@ -26,15 +29,20 @@ S = AvoidanceState
 M = mavlink
 
 
-def setpoint_writes(h: SessionHarness, since_s: float = 0.0) -> list[tuple[float, object]]:
+def setpoint_writes(h: SessionHarness, since_s: float = 0.0) -> list[tuple[float, MavMessage]]:
     return [(t, m) for t, m, seq in h.written if seq is not None and t >= since_s]
 
 
-def fly(h: SessionHarness, sp: object, duration_s: float, period_s: float = 0.1) -> None:
+def fly(h: SessionHarness, sp: Setpoint, duration_s: float, period_s: float = 0.1) -> None:
     end = h.now_s + duration_s
     while h.now_s < end - 1e-9:
-        h.session.offer(sp, h.now_s)  # type: ignore[arg-type]
+        h.session.offer(sp, h.now_s)
         h.run(period_s)
+
+
+def _state(session: VehicleSession) -> AvoidanceState:
+    """``session.state``, read afresh: mypy keeps it narrowed across the calls that change it."""
+    return session.state
 
 
 @pytest.mark.parametrize(
@@ -113,15 +121,15 @@ def test_plane_targets_are_guided_commands_only_once_guided_and_only_on_change()
     assert first >= t0 + 0.005  # nothing before GUIDED (ArduPlane would answer FAILED)
     fly(h, sp, 20.0)
     writes = setpoint_writes(h)
-    kinds = {(m.get_type(), m.command, m.frame) for _, m in writes}  # type: ignore[attr-defined]
+    kinds = {(m.get_type(), m.command, m.frame) for _, m in writes}
     assert kinds == {
         ("COMMAND_INT", 43002, 0),
         ("COMMAND_INT", 43000, 0),
         ("COMMAND_INT", 43001, 3),
     }
-    heading = [m for _, m in writes if m.command == 43002]  # type: ignore[attr-defined]
+    heading = [m for _, m in writes if m.command == 43002]
     assert all(m.param1 == 0 and m.param2 == 0.0 and m.param3 == 4.0 for m in heading)
-    alt = [m for _, m in writes if m.command == 43001]  # type: ignore[attr-defined]
+    alt = [m for _, m in writes if m.command == 43001]
     assert all(m.param3 == 0.0 and m.z == 60.0 for m in alt)  # p3 = 0, frame 3
     assert 19 <= len(heading) <= 23  # unchanged target: keep-alive at 1 Hz, not 10 Hz
     tr = h.core.truth()
@@ -175,7 +183,7 @@ def test_external_mode_change_yields_and_the_link_does_not_retake(name: str) -> 
     h.core.pilot_set_mode(rtl)  # the test plays the pilot: RTL mid-avoidance
     t_switch = h.now_s
     h.run(0.1)
-    assert h.session.state is S.YIELDED
+    assert _state(h.session) is S.YIELDED
     yielded = [e for e in h.events if isinstance(e, AvoidanceChanged) and e.state is S.YIELDED]
     assert yielded
     assert rtl in yielded[0].reason
@@ -194,7 +202,7 @@ def test_external_mode_change_yields_and_the_link_does_not_retake(name: str) -> 
         [1 for _, m, _ in h.written if m.get_type() == "COMMAND_LONG" and m.command == 176]
     )  # no mode command either
     h.session.end_encounter(h.now_s)
-    assert h.session.state is S.IDLE
+    assert _state(h.session) is S.IDLE
 
 
 def test_guid_timeout_when_the_caller_stops_deciding() -> None:
@@ -236,7 +244,8 @@ def test_entry_is_refused_outside_the_mission_mode_and_times_out_without_setpoin
     assert p.session.enter(p.now_s) is None  # no setpoint offered: OFFBOARD never asked
     p.run(3.5)
     assert p.session.state is S.IDLE
-    assert "timed out" in p.session.machine.last_reason  # type: ignore[union-attr]
+    assert p.session.machine is not None
+    assert "timed out" in p.session.machine.last_reason
 
 
 def test_mode_command_is_retried_until_answered() -> None:
@@ -328,6 +337,6 @@ def test_plane_attitude_targets_stream_at_the_fixed_rate() -> None:
     fly(h, sp, 2.0)
     writes = setpoint_writes(h)
     assert {m.get_type() for _, m in writes} == {"SET_ATTITUDE_TARGET"}
-    assert all(m.type_mask == 0b00000111 for _, m in writes)  # type: ignore[attr-defined]
+    assert all(m.type_mask == 0b00000111 for _, m in writes)
     assert len(writes) == pytest.approx(20, abs=2)  # 10 Hz: it times out on the autopilot
     assert math.degrees(h.core.truth().roll_rad) == pytest.approx(30.0, abs=1.0)

@@ -13,6 +13,7 @@ from swarm_ca.io.autopilot import (
     Firmware,
     OwnState,
     PlaneGuidedTargets,
+    Setpoint,
     VelocityNed,
     setpoint_for,
     setpoint_from_kestrel,
@@ -115,8 +116,8 @@ def test_unknown_firmware_and_non_finite_decisions_raise() -> None:
         AttitudeTarget(0.0, 0.0, thrust=2.0),
     ],
 )
-def test_unusable_setpoints_are_named(sp: object) -> None:
-    assert validate_setpoint(sp) is not None  # type: ignore[arg-type]
+def test_unusable_setpoints_are_named(sp: Setpoint) -> None:
+    assert validate_setpoint(sp) is not None
 
 
 finite = st.floats(-10.0, 10.0, allow_nan=False)

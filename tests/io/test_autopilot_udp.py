@@ -11,11 +11,14 @@ from pymavlink import mavutil
 
 from sim.vehicle.spawn import VehicleProcess, free_port
 from swarm_ca.io.autopilot import (
+    AutopilotLink,
     AvoidanceState,
     Firmware,
     ModeChanged,
     ModeSource,
     PlaneGuidedTargets,
+    Setpoint,
+    Telemetry,
     VelocityNed,
     open_link,
 )
@@ -25,20 +28,20 @@ pytestmark = pytest.mark.integration
 S = AvoidanceState
 
 
-async def _telemetry(link: object, timeout_s: float = 10.0) -> object:
+async def _telemetry(link: AutopilotLink, timeout_s: float = 10.0) -> Telemetry:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        tel = link.telemetry()  # type: ignore[attr-defined]
+        tel = link.telemetry()
         if tel is not None:
             return tel
         await asyncio.sleep(0.05)
     raise AssertionError("no telemetry")
 
 
-async def _decide(link: object, sp: object, duration_s: float) -> None:
+async def _decide(link: AutopilotLink, sp: Setpoint, duration_s: float) -> None:
     end = time.monotonic() + duration_s
     while time.monotonic() < end:
-        link.set_setpoint(sp)  # type: ignore[attr-defined]
+        link.set_setpoint(sp)
         await asyncio.sleep(0.1)
 
 
@@ -64,9 +67,9 @@ async def _copter(url: str) -> None:
     link = await open_link(url, vehicle_id=105, timeout_s=15.0)
     try:
         assert (link.vehicle_id, link.firmware) == (105, Firmware.ARDUCOPTER)
-        tel = await _telemetry(link)
-        assert tel.mode == "AUTO"
-        assert tel.system_id == 5
+        first = await _telemetry(link)
+        assert first.mode == "AUTO"
+        assert first.system_id == 5
         events: list[object] = []
         link.subscribe(events.append)
         link.set_setpoint(VelocityNed((4.0, 0.0, 0.0)))

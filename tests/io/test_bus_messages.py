@@ -513,7 +513,9 @@ def test_too_many_tracks_is_range() -> None:
 def test_limits_are_inclusive() -> None:
     root = raw(EXAMPLES[Category.STATE][0])
     root.update(lat_deg=-90.0, lon_deg=180.0, alt_msl_m=20_000.0, vel_ned_mps=[200.0, 0.0, 0.0])
-    assert decode(pack(root), category=Category.STATE, key_id=7).lat_deg == -90.0
+    message = decode(pack(root), category=Category.STATE, key_id=7)
+    assert isinstance(message, VehicleState)
+    assert message.lat_deg == -90.0
 
 
 KEY_MISMATCH = [

@@ -161,8 +161,9 @@ def test_each_bad_input_is_counted_with_its_reason(
     assert (snap.states, snap.tracks, snap.intents, snap.commands) == ({}, {}, {}, {})
     stats = inbox.stats()
     assert stats.keys[key].rejected == {reason: 1}
-    assert stats.keys[key].last_rejection is not None
-    assert stats.keys[key].last_rejection[0] is reason
+    last_rejection = stats.keys[key].last_rejection
+    assert last_rejection is not None
+    assert last_rejection[0] is reason
     assert_invariant(stats)
 
 

@@ -4,20 +4,23 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Mapping
+from typing import TypedDict, Unpack
 
 import numpy as np
 import pymap3d
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from tracks_helpers import ALL_FLAGS, T0_NS, M, adsb_bytes
+from tracks_helpers import ALL_FLAGS, T0_NS, AdsbFields, M, adsb_bytes
 
 from swarm_ca.io.autopilot.session import VehicleSession
 from swarm_ca.io.keys import Category
-from swarm_ca.io.messages import MAX_TRACKS, TrackReport, validate
+from swarm_ca.io.messages import MAX_TRACKS, Track, TrackReport, validate
 from swarm_ca.io.tracks.adsb import (
     AdsbConfig,
     AdsbReceiver,
+    GeometricDatum,
     adsb_from_report,
     adsb_track,
 )
@@ -28,11 +31,27 @@ from swarm_ca.io.world import Origin, TrackPolicy, aircraft_traffic, track_traff
 SECOND_NS = 1_000_000_000
 
 
-def receiver(**config: object) -> AdsbReceiver:
+class AdsbOptions(TypedDict, total=False):
+    """The :class:`AdsbConfig` fields :func:`receiver` and :func:`one_track` pass through."""
+
+    icao_to_vehicle: Mapping[int, int]
+    max_age_s: float
+    max_future_s: float
+    geometric_datum: GeometricDatum
+    geoid_undulation_m: float
+    pos_sigma_h_m: float
+    vel_sigma_h_mps: float
+    vel_sigma_v_mps: float
+    pos_sigma_v_geometric_m: float
+    pos_sigma_v_pressure_m: float
+    unknown_climb_sigma_mps: float
+
+
+def receiver(**config: Unpack[AdsbOptions]) -> AdsbReceiver:
     return AdsbReceiver(AdsbConfig(**config))
 
 
-def one_track(data: bytes, **config: object):
+def one_track(data: bytes, **config: Unpack[AdsbOptions]) -> Track:
     rx = receiver(**config)
     tracks = rx.feed(data, recv_ns=T0_NS)
     assert rx.rejections.totals() == {}, rx.rejections.totals()
@@ -40,7 +59,7 @@ def one_track(data: bytes, **config: object):
     return tracks[0]
 
 
-def report_of(*tracks: object, sensor_id: int = 7) -> TrackReport:
+def report_of(*tracks: Track, sensor_id: int = 7) -> TrackReport:
     return TrackReport(
         schema=1, sender_id=sensor_id, seq=0, stamp_ns=T0_NS, session=1,
         sensor_id=sensor_id, tracks=tuple(tracks),
@@ -94,9 +113,7 @@ def test_bytes_split_anywhere_still_parse() -> None:
         ({"tslc_s": 4}, TrackReason.STALE),
     ],
 )
-def test_bad_reports_are_counted_with_their_reason(
-    fields: dict[str, int], reason: TrackReason
-) -> None:
+def test_bad_reports_are_counted_with_their_reason(fields: AdsbFields, reason: TrackReason) -> None:
     rx = receiver()
     assert rx.feed(adsb_bytes(**fields), recv_ns=T0_NS) == []
     assert rx.rejections.totals() == {reason: 1}

@@ -26,8 +26,8 @@ from sim.vehicle.spawn import free_port as free_udp_port
 from swarm_ca.io.bus import InMemoryNetwork, Member
 from swarm_ca.io.keys import Category, alive_key, track_key
 from swarm_ca.io.messages import Track, TrackReport, decode
+from swarm_ca.io.shell_config import ConfigError
 from swarm_ca.io.tracks.bridge import (
-    ConfigError,
     MavlinkInput,
     TrackPublisher,
     check_mavlink_url,
@@ -394,5 +394,5 @@ def test_mavlink_read_errors_are_counted_and_said_without_stopping(
         assert "(1 read error(s) so far)" in said[0]
         assert "(1001 read error(s) so far)" in said[1]
     finally:
-        link._transport = real  # type: ignore[assignment]
+        link._transport = real
         real.close()

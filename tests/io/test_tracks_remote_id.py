@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import TypedDict, Unpack
 
 import pytest
 from hypothesis import assume, given, settings
@@ -22,7 +25,7 @@ from tracks_helpers import (
 )
 
 from swarm_ca.io.keys import Category
-from swarm_ca.io.messages import TrackReport, validate
+from swarm_ca.io.messages import Track, TrackReport, validate
 from swarm_ca.io.tracks.kinematics import K95_HORIZONTAL, K95_VERTICAL, course_from_ned
 from swarm_ca.io.tracks.odid import (
     INV_ALT,
@@ -65,6 +68,48 @@ HOUR_NS = 3600 * 10**9
 HOUR0_NS = 1_699_999_200 * 10**9
 MAC_A = bytes.fromhex("123456214365")
 MAC_B = bytes.fromhex("a0b0c0d0e0f0")
+
+
+class LocationFields(TypedDict, total=False):
+    """:class:`Location` fields as keyword arguments (what the parametrized tests change)."""
+
+    status: int
+    direction_deg: float
+    speed_horizontal_mps: float
+    speed_vertical_mps: float
+    lat_deg: float
+    lon_deg: float
+    alt_pressure_m: float
+    alt_geodetic_m: float
+    height_type: int
+    height_m: float
+    horizontal_accuracy: int
+    vertical_accuracy: int
+    baro_accuracy: int
+    speed_accuracy: int
+    timestamp_s: float
+    timestamp_accuracy: int
+    protocol_version: int
+
+
+class RemoteIdOptions(TypedDict, total=False):
+    """The :class:`RemoteIdConfig` fields :func:`convert` and :func:`tracker` pass through."""
+
+    uas_to_vehicle: Mapping[str, int]
+    max_age_s: float
+    max_future_s: float
+    forget_after_s: float
+    geoid_undulation_m: float
+    pressure_offset_m: float
+    pressure_offset_sigma_m: float
+    unknown_pos_sigma_h_m: float
+    unknown_pos_sigma_v_m: float
+    unknown_speed_sigma_h_mps: float
+    unknown_speed_sigma_v_mps: float
+    unknown_climb_sigma_mps: float
+    unknown_time_sigma_s: float
+    max_uas: int
+
 
 # ------------------------------------------------------------------ upstream vectors
 
@@ -171,30 +216,35 @@ def test_location_encoding_is_bit_exact_with_libopendroneid(fields: str, expecte
     location = location_from_row(fields)
     encoded = encode_location(location)
     assert encoded.hex() == expected_hex
-    assert encode_location(decode_message(encoded)) == encoded
+    decoded = decode_message(encoded)
+    assert isinstance(decoded, Location)
+    assert encode_location(decoded) == encoded
 
 
 # ------------------------------------------------------------------ round trip
 
 
-finite = {"allow_nan": False, "allow_infinity": False}
+def finite(min_value: float, max_value: float) -> st.SearchStrategy[float]:
+    return st.floats(min_value, max_value, allow_nan=False, allow_infinity=False)
+
+
 locations = st.builds(
     Location,
     status=st.integers(0, 15),
-    direction_deg=st.floats(0.0, 360.0, **finite) | st.just(INV_DIR),
-    speed_horizontal_mps=st.floats(0.0, 254.25, **finite) | st.just(INV_SPEED_H),
-    speed_vertical_mps=st.floats(-62.0, 62.0, **finite) | st.just(INV_SPEED_V),
-    lat_deg=st.floats(-90.0, 90.0, **finite),
-    lon_deg=st.floats(-180.0, 180.0, **finite),
-    alt_pressure_m=st.floats(-1000.0, 31767.5, **finite),
-    alt_geodetic_m=st.floats(-1000.0, 31767.5, **finite),
+    direction_deg=finite(0.0, 360.0) | st.just(INV_DIR),
+    speed_horizontal_mps=finite(0.0, 254.25) | st.just(INV_SPEED_H),
+    speed_vertical_mps=finite(-62.0, 62.0) | st.just(INV_SPEED_V),
+    lat_deg=finite(-90.0, 90.0),
+    lon_deg=finite(-180.0, 180.0),
+    alt_pressure_m=finite(-1000.0, 31767.5),
+    alt_geodetic_m=finite(-1000.0, 31767.5),
     height_type=st.integers(0, 1),
-    height_m=st.floats(-1000.0, 31767.5, **finite),
+    height_m=finite(-1000.0, 31767.5),
     horizontal_accuracy=st.integers(0, 15),
     vertical_accuracy=st.integers(0, 15),
     baro_accuracy=st.integers(0, 15),
     speed_accuracy=st.integers(0, 15),
-    timestamp_s=st.floats(0.0, 3600.0, **finite) | st.just(float(INV_TIMESTAMP)),
+    timestamp_s=finite(0.0, 3600.0) | st.just(float(INV_TIMESTAMP)),
     timestamp_accuracy=st.integers(0, 15),
 )
 
@@ -258,7 +308,7 @@ def test_basic_id_round_trips(uas_id: bytes, id_type: IdType, ua_type: int) -> N
         {"height_type": 2},
     ],
 )
-def test_the_encoder_refuses_what_the_library_refuses(bad: dict[str, float]) -> None:
+def test_the_encoder_refuses_what_the_library_refuses(bad: LocationFields) -> None:
     with pytest.raises(ValueError, match=r"must be|out of range"):
         encode_location(Location(**bad))
 
@@ -303,7 +353,7 @@ GOOD = Location(
 RECV_NS = HOUR0_NS + 12_800_000_000
 
 
-def convert(location: Location, **config: object):
+def convert(location: Location, **config: Unpack[RemoteIdOptions]) -> Track:
     return location_track(
         location,
         track_id=77,
@@ -335,19 +385,13 @@ def test_a_location_becomes_a_valid_track() -> None:
 
 
 def test_unknown_categories_take_the_configured_defaults() -> None:
-    unknown = Location(
-        **{**_fields(GOOD), "horizontal_accuracy": 0, "vertical_accuracy": 14, "speed_accuracy": 0}
-    )
+    unknown = replace(GOOD, horizontal_accuracy=0, vertical_accuracy=14, speed_accuracy=0)
     track = convert(unknown, unknown_time_sigma_s=0.0)
     assert track.pos_sigma_h_m == pytest.approx(
         math.hypot(92.6 / K95_HORIZONTAL, 12 * math.hypot(0.2 / K95_VERTICAL, 0.1 / 12**0.5))
     )
     assert track.pos_sigma_h_m > 37.8
     assert track.vel_sigma_h_mps >= 10.0 / K95_HORIZONTAL
-
-
-def _fields(location: Location) -> dict[str, object]:
-    return {name: getattr(location, name) for name in Location.__slots__}
 
 
 @pytest.mark.parametrize(
@@ -368,21 +412,21 @@ def _fields(location: Location) -> dict[str, object]:
     ],
 )
 def test_unknown_and_invalid_values_are_rejected_with_their_reason(
-    change: dict[str, float], reason: TrackReason
+    change: LocationFields, reason: TrackReason
 ) -> None:
     with pytest.raises(InputRejected) as err:
-        convert(Location(**{**_fields(GOOD), **change}))
+        convert(replace(GOOD, **change))
     assert err.value.reason is reason
 
 
 def test_an_unknown_vertical_speed_is_zero_and_uncertain() -> None:
-    track = convert(Location(**{**_fields(GOOD), "speed_vertical_mps": INV_SPEED_V}))
+    track = convert(replace(GOOD, speed_vertical_mps=INV_SPEED_V))
     assert track.vel_ned_mps[2] == 0.0
     assert track.vel_sigma_v_mps == 10.0
 
 
 def test_without_a_geodetic_altitude_the_pressure_altitude_is_used() -> None:
-    baro = Location(**{**_fields(GOOD), "alt_geodetic_m": INV_ALT})
+    baro = replace(GOOD, alt_geodetic_m=INV_ALT)
     track = convert(baro, pressure_offset_m=12.0, pressure_offset_sigma_m=30.0)
     assert track.alt_msl_m == pytest.approx(602.0)
     assert track.pos_sigma_v_m > math.hypot(25 / K95_VERTICAL, 30.0) - 1e-9
@@ -394,9 +438,7 @@ def test_without_a_geodetic_altitude_the_pressure_altitude_is_used() -> None:
 )
 def test_direction_and_speed_round_trip_through_ned(direction_deg: int, speed_q: int) -> None:
     speed = speed_q * 0.25
-    location = Location(
-        **{**_fields(GOOD), "direction_deg": direction_deg, "speed_horizontal_mps": speed}
-    )
+    location = replace(GOOD, direction_deg=direction_deg, speed_horizontal_mps=speed)
     decoded = decode_message(encode_location(location))
     assert isinstance(decoded, Location)
     track = convert(decoded)
@@ -410,9 +452,7 @@ def test_direction_and_speed_round_trip_through_ned(direction_deg: int, speed_q:
 
 
 def loc_at(lat_deg: float, *, timestamp_s: float = 12.3) -> bytes:
-    return encode_location(
-        Location(**{**_fields(GOOD), "lat_deg": lat_deg, "timestamp_s": timestamp_s})
-    )
+    return encode_location(replace(GOOD, lat_deg=lat_deg, timestamp_s=timestamp_s))
 
 
 SERIAL_A = encode_basic_id(BasicId(uas_id=b"1596F1234ABCDEFG", id_type=IdType.SERIAL_NUMBER))
@@ -466,7 +506,7 @@ def test_the_encoder_refuses_a_pack_the_library_refuses() -> None:
 # ------------------------------------------------------------------ association
 
 
-def tracker(**config: object) -> RemoteIdTracker:
+def tracker(**config: Unpack[RemoteIdOptions]) -> RemoteIdTracker:
     return RemoteIdTracker(RemoteIdConfig(**config))
 
 
@@ -530,7 +570,7 @@ def test_two_uas_get_two_stable_track_ids_and_are_forgotten_when_silent() -> Non
 
 def test_a_rejected_location_is_counted_in_the_tracker() -> None:
     rx = RemoteIdReceiver(RemoteIdConfig())
-    nowhere = encode_location(Location(**{**_fields(GOOD), "lat_deg": 0.0, "lon_deg": 0.0}))
+    nowhere = encode_location(replace(GOOD, lat_deg=0.0, lon_deg=0.0))
     rx.feed(encode_frame(MAC_A, encode_pack([SERIAL_A, nowhere])), recv_ns=RECV_NS)
     rx.feed(encode_frame(MAC_A, loc_at(35.0, timestamp_s=float(INV_TIMESTAMP))), recv_ns=RECV_NS)
     assert rx.rejections.totals() == {TrackReason.UNKNOWN_POSITION: 1, TrackReason.UNKNOWN_TIME: 1}
@@ -560,11 +600,9 @@ def test_mavlink_open_drone_id_messages_give_the_same_track() -> None:
     (track,) = rx.scan(now_ns=RECV_NS)
     expected = convert(GOOD, uas_to_vehicle={"1596F1234ABCDEFG": 4})
     assert track.vel_ned_mps == pytest.approx(expected.vel_ned_mps)
-    assert (track.lat_deg, track.alt_msl_m, track.t_valid_ns) == (
-        pytest.approx(35.01),
-        620.0,
-        expected.t_valid_ns,
-    )
+    assert track.lat_deg == pytest.approx(35.01)
+    assert track.alt_msl_m == 620.0
+    assert track.t_valid_ns == expected.t_valid_ns
     assert track.vehicle_id_hint == 4
     assert track.pos_sigma_h_m == pytest.approx(expected.pos_sigma_h_m)
     with pytest.raises(InputRejected):

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.typing import NDArray
 
 from sim import closed_loop
 from sim.closed_loop import HeadOn
@@ -35,7 +36,7 @@ SENSOR_ID = 900
 R0_M, VO0_M = 30.0, 10.0
 MAX_AGE_S = 1.0
 PARAMS = AvoidanceParams()
-Vec = Sequence[float]
+Vec = Sequence[float] | NDArray[np.float64]
 
 
 def geodetic(pos_enu_m: Vec) -> tuple[float, float, float]:
@@ -394,7 +395,7 @@ def test_a_track_in_conflict_with_two_aircraft_does_not_couple_their_vertical_se
     # Control: the same intruder as a cooperative aircraft couples them.
     ac = Traffic.create(
         [1, 2, 3],
-        [pos[1], pos[2], (0.0, 0.0, 50.0)],
+        [pos[1], pos[2], np.array([0.0, 0.0, 50.0])],
         [14.0, 14.0, 0.0],
         [0.0, math.pi, 0.0],
         r_lat_m=[R0_M, R0_M, 60.0],

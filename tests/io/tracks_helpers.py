@@ -11,7 +11,7 @@ import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import zenoh
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -299,6 +299,23 @@ def location_from_row(fields: str) -> Location:
 
 
 # ---------------------------------------------------------------------- MAVLink
+
+
+class AdsbFields(TypedDict, total=False):
+    """The keyword arguments of :func:`adsb_bytes`, for tests that parametrize them."""
+
+    icao: int
+    lat_e7: int
+    lon_e7: int
+    altitude_type: int
+    altitude_mm: int
+    heading_cdeg: int
+    hor_velocity_cms: int
+    ver_velocity_cms: int
+    tslc_s: int
+    flags: int
+    system_id: int
+    callsign: bytes
 
 
 def adsb_bytes(

@@ -15,7 +15,7 @@ import pytest
 
 from sim.ideal import SimResult, simulate
 from sim.metrics import RunSummary, summarize
-from sim.scenarios import THESIS_CPA_S, THESIS_SCENARIOS, thesis_scenario
+from sim.scenarios import THESIS_CPA_S, THESIS_SCENARIOS, Layer, Rates, thesis_scenario
 from swarm_ca.core import AvoidanceParams
 
 R_LAT_M = 30.0
@@ -68,7 +68,7 @@ def _two_ship(track_1: list[list[float]], track_2: list[list[float]]) -> SimResu
     z = np.zeros((k, 2))
     return SimResult(
         scenario=thesis_scenario("headon"),
-        t_s=np.arange(k) * 0.1,
+        t_s=np.arange(k, dtype=np.float64) * 0.1,
         ids=np.array([1, 2]),
         cooperative=np.array([True, True]),
         pos_enu_m=pos,
@@ -100,7 +100,9 @@ def _two_ship(track_1: list[list[float]], track_2: list[list[float]]) -> SimResu
         ([[-40.0, 0.0, 20.0], [40.0, 0.0, -20.0]], [[40.0, 0.0, 0.0], [-40.0, 0.0, 0.0]], True),
     ],
 )
-def test_separation_check(track_1: list, track_2: list, lost: bool) -> None:
+def test_separation_check(
+    track_1: list[list[float]], track_2: list[list[float]], lost: bool
+) -> None:
     assert bool(lost_separation(_two_ship(track_1, track_2), R_LAT_M, VO_M)) == lost
 
 
@@ -186,7 +188,21 @@ def test_production_head_on_turns_alike_and_climbs_apart(
 # Columns used: commands first-last [s], CPA [s], min horizontal [m], min slant [m], dz at CPA
 # [m] (one per pair), sign of the turn and flight-path commands per aircraft. The tables round
 # to 0.1; CPA times are multiples of dt = 0.1 s.
-ORACLE_ROWS = {
+OracleRow = tuple[
+    Layer,
+    str,
+    int,
+    Rates,
+    float | None,
+    tuple[float, float],
+    float,
+    float,
+    float,
+    tuple[float, ...],
+    tuple[str, ...],
+    tuple[str, ...],
+]
+ORACLE_ROWS: dict[str, OracleRow] = {
     # run: (layer, scenario, rot_deg, rates, distance, cmds, cpa, min_h, min_slant, dz, turn, fpa)
     "thesis headon": (
         "thesis",

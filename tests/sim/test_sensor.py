@@ -7,12 +7,15 @@ the model must satisfy rather than what one seed happened to give.
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from dataclasses import replace
+from typing import TypedDict
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.typing import ArrayLike
 
 from sim.sensor import (
     CLUTTER_FIRST_TRACK_ID,
@@ -36,15 +39,30 @@ SENSOR_ID = 900
 OMNI = Mount.ground((0.0, 0.0, 0.0), boresight_az_deg=0.0)
 
 
-def sensor(params: SensorParams, *, seed: int = 0, **kw: object) -> SimulatedSensor:
+def sensor(
+    params: SensorParams,
+    *,
+    seed: int = 0,
+    mount: Mount | None = OMNI,
+    cooperative_ids: Collection[int] = (),
+) -> SimulatedSensor:
     return SimulatedSensor(
         params,
         encoder=Encoder(sender_id=SENSOR_ID, session=1),
         origin=ORIGIN,
         rng=np.random.default_rng(seed),
         start_ns=T0_NS,
-        **({"mount": OMNI} | kw),
+        mount=mount,
+        cooperative_ids=cooperative_ids,
     )
+
+
+class ScanTruth(TypedDict):
+    """The truth arguments of :meth:`SimulatedSensor.scan`."""
+
+    target_ids: ArrayLike
+    pos_enu_m: ArrayLike
+    vel_enu_mps: ArrayLike
 
 
 def ring(n: int, *, radius_m: float = 300.0, alt_m: float = 50.0) -> np.ndarray:
@@ -338,7 +356,11 @@ def test_reports_are_released_exactly_latency_after_the_measurement() -> None:
     s = sensor(params, mount=Mount.ground((0, 0, 0), boresight_az_deg=0.0))
     latency_ns = 300_000_000
     assert params.latency_ns == latency_ns
-    target = {"target_ids": [7], "pos_enu_m": [(0.0, 400.0, 50.0)], "vel_enu_mps": [(0, -14, 0)]}
+    target: ScanTruth = {
+        "target_ids": [7],
+        "pos_enu_m": [(0.0, 400.0, 50.0)],
+        "vel_enu_mps": [(0, -14, 0)],
+    }
     t1 = T0_NS + 123
     s.scan(t1, **target)
     with pytest.raises(ValueError, match="before the next possible scan"):

@@ -6,10 +6,12 @@ import math
 
 import pymap3d
 import pytest
+from testkit.typed import MavMessage
 from vehicle_helpers import HOME, PERSONALITY, M, make, set_mode
 
 from sim.vehicle import ARDUCOPTER, PX4_MULTICOPTER, GeoPoint, Route
 from sim.vehicle.mission import MAV_CMD_DO_JUMP, MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_WAYPOINT
+from sim.vehicle.virtual import VirtualClient
 
 
 def test_route_leg_is_centred_on_its_point_along_its_course() -> None:
@@ -69,13 +71,13 @@ def test_legs_meet_in_the_middle_at_the_same_time() -> None:
         assert math.hypot(n, e) < 1.0
 
 
-def _upload(c: object, items: list[tuple[int, float, float, float]]) -> object:
-    c.send(c.mav.mission_count_encode(*c.target, len(items), 0))  # type: ignore[attr-defined]
+def _upload(c: VirtualClient, items: list[tuple[int, float, float, float]]) -> MavMessage:
+    c.send(c.mav.mission_count_encode(*c.target, len(items), 0))
     for _ in range(len(items)):
-        _, req = c.wait_for("MISSION_REQUEST_INT", timeout_s=1.0)  # type: ignore[attr-defined]
+        _, req = c.wait_for("MISSION_REQUEST_INT", timeout_s=1.0)
         cmd, lat, lon, alt = items[req.seq]
         c.send(
-            c.mav.mission_item_int_encode(  # type: ignore[attr-defined]
+            c.mav.mission_item_int_encode(
                 *c.target,
                 req.seq,
                 6,
@@ -85,14 +87,14 @@ def _upload(c: object, items: list[tuple[int, float, float, float]]) -> object:
                 0,
                 0,
                 0,
-                0,  # type: ignore[attr-defined]
+                0,
                 round(lat * 1e7),
                 round(lon * 1e7),
                 alt,
                 0,
             )
         )
-    _, ack = c.wait_for("MISSION_ACK", timeout_s=1.0)  # type: ignore[attr-defined]
+    _, ack = c.wait_for("MISSION_ACK", timeout_s=1.0)
     return ack
 
 

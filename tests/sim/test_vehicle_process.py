@@ -9,6 +9,7 @@ import time
 
 import pytest
 from pymavlink import mavutil
+from testkit.typed import MavMessage
 
 from sim.vehicle.spawn import VehicleProcess, free_port
 
@@ -19,7 +20,7 @@ def _client(url: str) -> mavutil.mavfile:
     return mavutil.mavlink_connection(url, source_system=245, source_component=191)
 
 
-def _hello(conn: mavutil.mavfile, *, timeout_s: float = 10.0) -> object:
+def _hello(conn: mavutil.mavfile, *, timeout_s: float = 10.0) -> MavMessage:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         conn.mav.heartbeat_send(18, 8, 0, 0, 0)

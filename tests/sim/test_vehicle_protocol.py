@@ -7,7 +7,7 @@ import itertools
 import pytest
 from vehicle_helpers import HOME, PERSONALITY, M, ack_of, make, set_mode, velocity
 
-from sim.vehicle import ARDUCOPTER, ARDUPLANE, PX4_MULTICOPTER
+from sim.vehicle import ARDUCOPTER, ARDUPLANE, PX4_MULTICOPTER, AutopilotTimings
 from sim.vehicle.personality import px4_custom_mode
 
 
@@ -221,7 +221,7 @@ def test_arming_fails_until_prearm_checks_pass_then_is_accepted() -> None:
     c = make(
         ARDUCOPTER,
         route=False,
-        timings=__import__("sim.vehicle").vehicle.AutopilotTimings(arm_ready_s=2.0),
+        timings=AutopilotTimings(arm_ready_s=2.0),
     )
     c.command_long(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     assert ack_of(c, M.MAV_CMD_COMPONENT_ARM_DISARM)[1].result == M.MAV_RESULT_FAILED

@@ -8,8 +8,11 @@ measurements plus the plant's own discretisation.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Unpack
 
 import pytest
+from testkit.typed import VehicleConfigExtras
 from vehicle_helpers import (
     HOME,
     M,
@@ -23,14 +26,17 @@ from vehicle_helpers import (
 )
 
 from sim.vehicle import ARDUCOPTER, ARDUPLANE
+from sim.vehicle.virtual import VirtualClient
 
 
-def _first_time(c: object, cond: object, *, within_s: float, dt: float = 0.01) -> float | None:
-    t0 = c.now_s  # type: ignore[attr-defined]
-    while c.now_s - t0 < within_s:  # type: ignore[attr-defined]
-        c.run(dt)  # type: ignore[attr-defined]
-        if cond():  # type: ignore[operator]
-            return c.now_s - t0  # type: ignore[attr-defined]
+def _first_time(
+    c: VirtualClient, cond: Callable[[], bool], *, within_s: float, dt: float = 0.01
+) -> float | None:
+    t0 = c.now_s
+    while c.now_s - t0 < within_s:
+        c.run(dt)
+        if cond():
+            return c.now_s - t0
     return None
 
 
@@ -45,11 +51,11 @@ def test_copter_takeoff_reaches_95_percent_of_20_m_in_about_13_s() -> None:
     assert 11.5 <= t <= 14.5
 
 
-def _hover(c: object) -> None:
-    set_mode(c, 4)  # type: ignore[arg-type]
+def _hover(c: VirtualClient) -> None:
+    set_mode(c, 4)
     for _ in range(80):  # stop and settle
-        velocity(c, 0.0, 0.0, 0.0)  # type: ignore[arg-type]
-        c.run(0.1)  # type: ignore[attr-defined]
+        velocity(c, 0.0, 0.0, 0.0)
+        c.run(0.1)
 
 
 def test_copter_velocity_response_from_hover() -> None:
@@ -104,7 +110,7 @@ def test_mode_switch_back_to_auto_resumes_the_mission_within_0_3_to_0_6_s() -> N
     assert 0.3 <= c.now_s - t0 <= 0.6
 
 
-def _plane_guided(**kw: object) -> object:
+def _plane_guided(**kw: Unpack[VehicleConfigExtras]) -> VirtualClient:
     c = make(ARDUPLANE, preset=calm(), course_deg=0.0, speed_mps=15.0, step_s=0.005, **kw)
     c.run(2.0)  # straight and level on the leg
     c.command_long(M.MAV_CMD_DO_SET_MODE, 1, 15)

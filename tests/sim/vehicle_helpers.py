@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+from typing import Unpack
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from testkit.typed import MavMessage, VehicleConfigExtras
 
 from sim.vehicle import (
     ARDUCOPTER,
@@ -38,7 +40,7 @@ def make(
     course_deg: float = 90.0,
     speed_mps: float = 14.0,
     step_s: float = 0.001,
-    **kw: object,
+    **kw: Unpack[VehicleConfigExtras],
 ) -> VirtualClient:
     """A vehicle (on a route by default, flying it) and a client at t = 0."""
     r = Route.leg(HOME, course_deg=course_deg, length_m=2000.0, alt_rel_m=50.0) if route else None
@@ -50,7 +52,7 @@ def make(
         route=r,
         start_in_auto=start_in_auto and r is not None,
         cruise_speed_mps=speed_mps,
-        **kw,  # type: ignore[arg-type]
+        **kw,
     )
     core = VehicleCore(cfg, rng=np.random.default_rng(seed), now_s=0.0)
     return VirtualClient(core, step_s=step_s)
@@ -61,14 +63,14 @@ def calm() -> Preset:
     return realistic().calm()
 
 
-def ack_of(c: VirtualClient, command: int, *, timeout_s: float = 1.0) -> tuple[float, object]:
+def ack_of(c: VirtualClient, command: int, *, timeout_s: float = 1.0) -> tuple[float, MavMessage]:
     """Wait for the COMMAND_ACK of ``command``; (delay, message)."""
     t0 = c.now_s
     t, msg = c.wait_for("COMMAND_ACK", timeout_s=timeout_s, where=lambda m: m.command == command)
     return t - t0, msg
 
 
-def set_mode(c: VirtualClient, number: int, sub: int = 0) -> object:
+def set_mode(c: VirtualClient, number: int, sub: int = 0) -> MavMessage:
     """DO_SET_MODE and its ACK."""
     c.command_long(M.MAV_CMD_DO_SET_MODE, 1, number, sub)
     return ack_of(c, M.MAV_CMD_DO_SET_MODE)[1]
