@@ -370,10 +370,11 @@ class MavsdkLink:
         from mavsdk.plugins.offboard import OffboardError
 
         now = self.clock.now()
-        if self.telemetry() is None:
+        telemetry = self.telemetry()
+        if telemetry is None:
             return AvoidanceOutcome(AvoidanceState.IDLE, "no telemetry yet")
         if self._machine.mode is None:
-            self._machine.on_mode(now, self.telemetry().mode)  # type: ignore[union-attr]
+            self._machine.on_mode(now, telemetry.mode)
             self._machine.take_events()
         before = self._machine.state
         refused = self._machine.enter(now, armed=self._armed)

@@ -633,14 +633,16 @@ class VehicleSession:
 
     def _plane_due(self, name: str, value: float, deadband: float, now_s: float) -> bool:
         last = self._plane_sent.get(name)
-        if name == "course":
-            changed = last is None or abs((value - last[0] + 180.0) % 360.0 - 180.0) > deadband
-        else:
-            changed = last is None or abs(value - last[0]) > deadband
-        if changed or now_s - last[1] >= self.config.plane_keepalive_s:  # type: ignore[index]
-            self._plane_sent[name] = (value, now_s)
-            return True
-        return False
+        if last is not None:
+            sent, sent_s = last
+            if name == "course":
+                change = abs((value - sent + 180.0) % 360.0 - 180.0)
+            else:
+                change = abs(value - sent)
+            if change <= deadband and now_s - sent_s < self.config.plane_keepalive_s:
+                return False
+        self._plane_sent[name] = (value, now_s)
+        return True
 
     def _encode_plane(self, sp: PlaneGuidedTargets, now_s: float) -> list[Any]:
         c = self.config
