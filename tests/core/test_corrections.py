@@ -22,7 +22,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
-from oracle_vectors import load_cases
+from oracle_vectors import load_cases, mult_uas_aa_args
 
 from swarm_ca.core.aggregation import (
     ConeList,
@@ -319,26 +319,6 @@ def test_k3_lists_the_intruder_whose_cone_contains_the_heading() -> None:
     assert _ccpn_scene(SORT_OWN, [SORT_HEAD_ON], corrected=True)[9] == 1
 
 
-def _mult_args(inputs: dict[str, Any]) -> list[Any]:
-    names: tuple[str, ...] = (
-        "V_ALL",
-        "x_ALL",
-        "y_ALL",
-        "z_ALL",
-        "alpha_ALL",
-        "gamma_ALL",
-        "vdot_ALL",
-    )
-    names += ("alphadot_ALL", "gammadot_ALL")
-    args: list[Any] = [float(inputs[k]) for k in ("Rl", "VO", "DMAX", "dt")]
-    args += [np.ravel(inputs[k]).astype(float) for k in names]
-    noncoop = inputs.get("noncoop")
-    if noncoop:
-        nc = ("V", "x", "y", "z", "beta", "chi", "vdot", "betadot", "chidot")
-        args += [np.ravel(noncoop[k]).astype(float) for k in nc]
-    return args
-
-
 def test_k3_corrected_lists_fit_their_blocks_where_the_thesis_crashes() -> None:
     """K3: the thesis's list could hold duplicates and outgrow its block of Nuas-1+M slots.
 
@@ -348,7 +328,7 @@ def test_k3_corrected_lists_fit_their_blocks_where_the_thesis_crashes() -> None:
     cases = load_cases("errors.json")
     assert cases
     for case in cases:
-        args = _mult_args(case["inputs"])
+        args = mult_uas_aa_args(case["inputs"])
         with pytest.raises(ThesisCodeError, match="nonconformant"):
             MultUasAA()(*args)
         out = MultUasAA(corrected=True)(*args)

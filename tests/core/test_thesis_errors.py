@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pytest
 from numpy.typing import ArrayLike
-from oracle_vectors import load_cases
+from oracle_vectors import load_cases, mult_uas_aa_args
 
 from swarm_ca.core.thesis import MultUasAA, ThesisCodeError, cc_pn_aa
 
@@ -387,22 +387,6 @@ CCPN_IN = (
     "Fsv",
 )
 CCPN_VEC = {"x_F", "y_F", "z_F", "V_F", "vfdot", "psiF", "gammaF", "psidF", "gammadF", "Fsv"}
-MULT_IN = (
-    "Rl",
-    "VO",
-    "DMAX",
-    "dt",
-    "V_ALL",
-    "x_ALL",
-    "y_ALL",
-    "z_ALL",
-    "alpha_ALL",
-    "gamma_ALL",
-    "vdot_ALL",
-    "alphadot_ALL",
-    "gammadot_ALL",
-)
-NONCOOP_IN = ("V", "x", "y", "z", "beta", "chi", "vdot", "betadot", "chidot")
 CONTAINERS: dict[str, Callable[[Any], ArrayLike]] = {
     "list": lambda v: np.asarray(v, dtype=float).ravel().tolist(),
     "tuple": lambda v: tuple(np.asarray(v, dtype=float).ravel().tolist()),
@@ -448,12 +432,7 @@ def test_mult_uas_aa_gives_identical_results_for_lists_tuples_and_arrays() -> No
         inp = case["inputs"]
         results = {}
         for name, wrap in CONTAINERS.items():
-            args: list[Any] = [
-                float(inp[k]) if k in ("Rl", "VO", "DMAX", "dt") else wrap(inp[k]) for k in MULT_IN
-            ]
-            if inp.get("noncoop"):
-                args += [wrap(inp["noncoop"][k]) for k in NONCOOP_IN]
-            out = MultUasAA()(*args)
+            out = MultUasAA()(*mult_uas_aa_args(inp, wrap))
             results[name] = [*_flat_out(out), *(np.asarray(out[13][k]) for k in STATE)]
         for name in ("list", "tuple", "column"):
             _same(results[name], results["array"])

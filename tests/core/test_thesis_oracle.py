@@ -11,10 +11,8 @@ import re
 import subprocess
 import sys
 from pathlib import Path
-from typing import Any
 
-import numpy as np
-from oracle_vectors import VECTORS, load_cases
+from oracle_vectors import VECTORS, load_cases, mult_uas_aa_args
 
 from swarm_ca.core.thesis import MultUasAA, ThesisCodeError
 
@@ -48,22 +46,6 @@ THESIS_SECTIONS = (
     "mult_uas_aa sequences",
 )
 CORRECTED_SECTIONS = (*THESIS_SECTIONS, "mult_uas_aa (errors.json")
-MULT_IN = (
-    "Rl",
-    "VO",
-    "DMAX",
-    "dt",
-    "V_ALL",
-    "x_ALL",
-    "y_ALL",
-    "z_ALL",
-    "alpha_ALL",
-    "gamma_ALL",
-    "vdot_ALL",
-    "alphadot_ALL",
-    "gammadot_ALL",
-)
-NONCOOP_IN = ("V", "x", "y", "z", "beta", "chi", "vdot", "betadot", "chidot")
 _SECTION = re.compile(r"^(\S[^\n]*)\n\s+robust\s+cases:\s+(\d+)", re.MULTILINE)
 
 
@@ -108,20 +90,6 @@ def test_thesis_exact_mode_matches_the_oracle_with_list_inputs() -> None:
     _assert_clean(_run_compare("--as-lists", *THESIS_TARGETS), THESIS_SECTIONS)
 
 
-def _flat(value: Any) -> np.ndarray:
-    return np.asarray(value, dtype=float).ravel()
-
-
-def _mult_args(inputs: dict[str, Any]) -> list[Any]:
-    args: list[Any] = [
-        float(inputs[k]) if k in ("Rl", "VO", "DMAX", "dt") else _flat(inputs[k]) for k in MULT_IN
-    ]
-    noncoop = inputs.get("noncoop")
-    if noncoop:
-        args += [_flat(noncoop[k]) for k in NONCOOP_IN]
-    return args
-
-
 def test_thesis_mode_raises_on_every_error_vector() -> None:
     """States on which the thesis's mult_uas_aa stops ("nonconformant arguments", FIXES K3)."""
     cases = load_cases("errors.json")
@@ -131,7 +99,7 @@ def test_thesis_mode_raises_on_every_error_vector() -> None:
     messages: dict[int, str] = {}
     for i, case in enumerate(cases):
         try:
-            MultUasAA()(*_mult_args(case["inputs"]))
+            MultUasAA()(*mult_uas_aa_args(case["inputs"]))
         except ThesisCodeError as exc:
             messages[i] = str(exc)
         else:
