@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Mapping
-from typing import TypedDict, Unpack
 
 import numpy as np
 import pymap3d
@@ -20,7 +18,6 @@ from swarm_ca.io.messages import MAX_TRACKS, Track, TrackReport, validate
 from swarm_ca.io.tracks.adsb import (
     AdsbConfig,
     AdsbReceiver,
-    GeometricDatum,
     adsb_from_report,
     adsb_track,
 )
@@ -31,28 +28,15 @@ from swarm_ca.io.world import Origin, TrackPolicy, aircraft_traffic, track_traff
 SECOND_NS = 1_000_000_000
 
 
-class AdsbOptions(TypedDict, total=False):
-    """The :class:`AdsbConfig` fields :func:`receiver` and :func:`one_track` pass through."""
-
-    icao_to_vehicle: Mapping[int, int]
-    max_age_s: float
-    max_future_s: float
-    geometric_datum: GeometricDatum
-    geoid_undulation_m: float
-    pos_sigma_h_m: float
-    vel_sigma_h_mps: float
-    vel_sigma_v_mps: float
-    pos_sigma_v_geometric_m: float
-    pos_sigma_v_pressure_m: float
-    unknown_climb_sigma_mps: float
+DEFAULT = AdsbConfig()
 
 
-def receiver(**config: Unpack[AdsbOptions]) -> AdsbReceiver:
-    return AdsbReceiver(AdsbConfig(**config))
+def receiver(config: AdsbConfig = DEFAULT) -> AdsbReceiver:
+    return AdsbReceiver(config)
 
 
-def one_track(data: bytes, **config: Unpack[AdsbOptions]) -> Track:
-    rx = receiver(**config)
+def one_track(data: bytes, config: AdsbConfig = DEFAULT) -> Track:
+    rx = receiver(config)
     tracks = rx.feed(data, recv_ns=T0_NS)
     assert rx.rejections.totals() == {}, rx.rejections.totals()
     assert len(tracks) == 1
@@ -190,12 +174,11 @@ def test_altitude_datum_per_altitude_type() -> None:
     pressure = one_track(adsb_bytes(altitude_type=M.ADSB_ALTITUDE_TYPE_PRESSURE_QNH))
     assert pressure.alt_msl_m == pytest.approx(650.0)
     assert pressure.pos_sigma_v_m == pytest.approx(38.1 / K95_VERTICAL)
-    geometric = one_track(adsb_bytes(), geometric_datum="hae", geoid_undulation_m=-33.0)
+    geometric = one_track(adsb_bytes(), AdsbConfig(geometric_datum="hae", geoid_undulation_m=-33.0))
     assert geometric.alt_msl_m == pytest.approx(683.0)
     pressure_hae = one_track(
         adsb_bytes(altitude_type=M.ADSB_ALTITUDE_TYPE_PRESSURE_QNH),
-        geometric_datum="hae",
-        geoid_undulation_m=-33.0,
+        AdsbConfig(geometric_datum="hae", geoid_undulation_m=-33.0),
     )
     assert pressure_hae.alt_msl_m == pytest.approx(650.0)
 
@@ -245,7 +228,7 @@ def test_heading_and_speed_round_trip_through_ned(
 
 
 def test_a_scan_keeps_the_latest_report_and_drops_old_ones() -> None:
-    rx = receiver(max_age_s=2.0)
+    rx = receiver(AdsbConfig(max_age_s=2.0))
     rx.feed(adsb_bytes(lat_e7=350_100_000), recv_ns=T0_NS)
     rx.feed(adsb_bytes(lat_e7=350_100_100), recv_ns=T0_NS + SECOND_NS)
     (track,) = rx.scan(now_ns=T0_NS + SECOND_NS)

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import replace
-from typing import TypedDict, Unpack
+from typing import TypedDict
 
 import pytest
 from hypothesis import assume, given, settings
@@ -90,25 +89,6 @@ class LocationFields(TypedDict, total=False):
     timestamp_s: float
     timestamp_accuracy: int
     protocol_version: int
-
-
-class RemoteIdOptions(TypedDict, total=False):
-    """The :class:`RemoteIdConfig` fields :func:`convert` and :func:`tracker` pass through."""
-
-    uas_to_vehicle: Mapping[str, int]
-    max_age_s: float
-    max_future_s: float
-    forget_after_s: float
-    geoid_undulation_m: float
-    pressure_offset_m: float
-    pressure_offset_sigma_m: float
-    unknown_pos_sigma_h_m: float
-    unknown_pos_sigma_v_m: float
-    unknown_speed_sigma_h_mps: float
-    unknown_speed_sigma_v_mps: float
-    unknown_climb_sigma_mps: float
-    unknown_time_sigma_s: float
-    max_uas: int
 
 
 # ------------------------------------------------------------------ upstream vectors
@@ -353,17 +333,15 @@ GOOD = Location(
 RECV_NS = HOUR0_NS + 12_800_000_000
 
 
-def convert(location: Location, **config: Unpack[RemoteIdOptions]) -> Track:
-    return location_track(
-        location,
-        track_id=77,
-        recv_ns=RECV_NS,
-        config=RemoteIdConfig(**config),
-    )
+DEFAULT = RemoteIdConfig()
+
+
+def convert(location: Location, config: RemoteIdConfig = DEFAULT) -> Track:
+    return location_track(location, track_id=77, recv_ns=RECV_NS, config=config)
 
 
 def test_a_location_becomes_a_valid_track() -> None:
-    track = convert(GOOD, geoid_undulation_m=-32.5)
+    track = convert(GOOD, RemoteIdConfig(geoid_undulation_m=-32.5))
     assert track.t_valid_ns == HOUR0_NS + 12_300_000_000
     assert (track.lat_deg, track.lon_deg) == (35.01, -117.0)
     assert track.alt_msl_m == pytest.approx(652.5)  # HAE 620 - N (-32.5)
@@ -386,7 +364,7 @@ def test_a_location_becomes_a_valid_track() -> None:
 
 def test_unknown_categories_take_the_configured_defaults() -> None:
     unknown = replace(GOOD, horizontal_accuracy=0, vertical_accuracy=14, speed_accuracy=0)
-    track = convert(unknown, unknown_time_sigma_s=0.0)
+    track = convert(unknown, RemoteIdConfig(unknown_time_sigma_s=0.0))
     assert track.pos_sigma_h_m == pytest.approx(
         math.hypot(92.6 / K95_HORIZONTAL, 12 * math.hypot(0.2 / K95_VERTICAL, 0.1 / 12**0.5))
     )
@@ -427,7 +405,7 @@ def test_an_unknown_vertical_speed_is_zero_and_uncertain() -> None:
 
 def test_without_a_geodetic_altitude_the_pressure_altitude_is_used() -> None:
     baro = replace(GOOD, alt_geodetic_m=INV_ALT)
-    track = convert(baro, pressure_offset_m=12.0, pressure_offset_sigma_m=30.0)
+    track = convert(baro, RemoteIdConfig(pressure_offset_m=12.0, pressure_offset_sigma_m=30.0))
     assert track.alt_msl_m == pytest.approx(602.0)
     assert track.pos_sigma_v_m > math.hypot(25 / K95_VERTICAL, 30.0) - 1e-9
 
@@ -506,8 +484,8 @@ def test_the_encoder_refuses_a_pack_the_library_refuses() -> None:
 # ------------------------------------------------------------------ association
 
 
-def tracker(**config: Unpack[RemoteIdOptions]) -> RemoteIdTracker:
-    return RemoteIdTracker(RemoteIdConfig(**config))
+def tracker(config: RemoteIdConfig = DEFAULT) -> RemoteIdTracker:
+    return RemoteIdTracker(config)
 
 
 def feed(t: RemoteIdTracker, transmitter: bytes, *bodies: bytes, recv_ns: int = RECV_NS) -> None:
@@ -516,7 +494,7 @@ def feed(t: RemoteIdTracker, transmitter: bytes, *bodies: bytes, recv_ns: int = 
 
 
 def test_a_pack_gives_one_track_with_the_fleet_hint() -> None:
-    t = tracker(uas_to_vehicle={"1596F1234ABCDEFG": 4})
+    t = tracker(RemoteIdConfig(uas_to_vehicle={"1596F1234ABCDEFG": 4}))
     feed(t, MAC_A, loc_at(35.02), SERIAL_A)  # the Basic ID applies first, whatever the order
     (track,) = t.scan(now_ns=RECV_NS)
     assert track.vehicle_id_hint == 4
@@ -536,7 +514,7 @@ def test_one_uas_on_two_transmitters_is_one_track() -> None:
 
 
 def test_locations_before_the_basic_id_keep_their_track_id() -> None:
-    t = tracker(uas_to_vehicle={"1596F1234ABCDEFG": 4})
+    t = tracker(RemoteIdConfig(uas_to_vehicle={"1596F1234ABCDEFG": 4}))
     feed(t, MAC_A, loc_at(35.02))
     (before,) = t.scan(now_ns=RECV_NS)
     assert before.vehicle_id_hint is None
@@ -555,7 +533,8 @@ def test_locations_before_the_basic_id_keep_their_track_id() -> None:
 
 
 def test_two_uas_get_two_stable_track_ids_and_are_forgotten_when_silent() -> None:
-    t1, t2 = tracker(forget_after_s=10.0), tracker(forget_after_s=10.0)
+    forgetful = RemoteIdConfig(forget_after_s=10.0)
+    t1, t2 = tracker(forgetful), tracker(forgetful)
     for t in (t1, t2):
         feed(t, MAC_A, SERIAL_A, loc_at(35.02))
         feed(t, MAC_B, SERIAL_B, loc_at(35.05))
@@ -598,7 +577,7 @@ def test_mavlink_open_drone_id_messages_give_the_same_track() -> None:
     assert len(rx.feed_mavlink_bytes(data, recv_ns=RECV_NS)) == 1  # the bridge's --mavlink path
     assert rx.rejections.totals() == {TrackReason.MALFORMED: 1}
     (track,) = rx.scan(now_ns=RECV_NS)
-    expected = convert(GOOD, uas_to_vehicle={"1596F1234ABCDEFG": 4})
+    expected = convert(GOOD, RemoteIdConfig(uas_to_vehicle={"1596F1234ABCDEFG": 4}))
     assert track.vel_ned_mps == pytest.approx(expected.vel_ned_mps)
     assert track.lat_deg == pytest.approx(35.01)
     assert track.alt_msl_m == 620.0
