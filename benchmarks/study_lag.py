@@ -48,28 +48,31 @@ PRESETS = _presets()
 
 
 def parse_config(text: str) -> AvoidanceParams:
-    """``default`` or ``name=value;name=value`` over the default ``AvoidanceParams``."""
-    base = AvoidanceParams()
+    """``default`` or ``name=value;name=value`` over the default ``AvoidanceParams``.
+
+    Values are numbers, ``true`` or ``false`` (``false`` or ``none`` also turns off an optional
+    radius or margin), read by :meth:`AvoidanceParams.from_mapping` as a deployment's
+    ``[avoidance]`` table is.
+    """
     if text == "default":
-        return base
+        return AvoidanceParams()
     changes: dict[str, object] = {}
     for part in text.split(";"):
         name, _, raw = part.partition("=")
-        name = name.strip()
-        if not hasattr(base, name):
-            raise SystemExit(f"--configs: AvoidanceParams has no field {name!r}")
-        value: object
-        if raw.strip() in ("false", "none", "None"):
-            value = False if isinstance(getattr(base, name), bool) else None
-        elif raw.strip() == "true":
-            value = True
+        value = raw.strip()
+        if value in ("false", "none", "None"):
+            changes[name.strip()] = False
+        elif value == "true":
+            changes[name.strip()] = True
         else:
             try:
-                value = float(raw)
+                changes[name.strip()] = float(value)
             except ValueError:
                 raise SystemExit(f"--configs: {name}={raw!r}: a number, true or false") from None
-        changes[name] = value
-    return replace(base, **changes)  # type: ignore[arg-type]
+    try:
+        return AvoidanceParams.from_mapping(changes)
+    except (ValueError, TypeError) as exc:
+        raise SystemExit(f"--configs: {text!r}: {exc}") from None
 
 
 def _run(args: tuple[str, str, str, int, float]) -> tuple[str, TrialResult]:
