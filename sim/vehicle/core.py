@@ -569,7 +569,7 @@ class VehicleCore:
         elif b is Behaviour.BRAKE:
             mr.command_velocity(t, (0.0, 0.0, 0.0), external=False)
             if math.hypot(*mr.state.vel_ned_mps[:2]) < 0.1:
-                self._hold_ned = tuple(mr.state.pos_ned_m)  # type: ignore[assignment]
+                self._hold_ned = _point(mr.state.pos_ned_m)
         elif b is Behaviour.TAKEOFF:
             pos = mr.state.pos_ned_m
             alt = self._param_or("MIS_TAKEOFF_ALT", self.config.takeoff_alt_m)
@@ -600,7 +600,7 @@ class VehicleCore:
             mr.command_velocity(t, (0.0, 0.0, 0.0), external=False)
             if math.hypot(*mr.state.vel_ned_mps[:2]) < 0.05:
                 g.kind = "idle"
-                g.point_ned_m = tuple(mr.state.pos_ned_m)  # type: ignore[assignment]
+                g.point_ned_m = _point(mr.state.pos_ned_m)
             return
         if g.kind in ("position", "idle", "takeoff"):
             climb = _TAKEOFF_CLIMB_MPS if g.kind == "takeoff" else None
@@ -1558,6 +1558,11 @@ class VehicleCore:
         if b is Behaviour.MISSION and self.personality.is_px4:
             base |= M.MAV_MODE_FLAG_AUTO_ENABLED
         return int(base)
+
+
+def _point(p: list[float]) -> tuple[float, float, float]:
+    """A plant's position list as the fixed point the autopilot holds or flies to."""
+    return (p[0], p[1], p[2])
 
 
 _TAKEOFF_CLIMB_MPS = 1.5

@@ -117,8 +117,19 @@ class Route:
         """Mission items: [home,] take-off, WP A, WP B, DO_JUMP to A forever."""
         items: list[MissionItem] = []
 
-        def add(**kw: float | int) -> None:
-            items.append(MissionItem(seq=len(items), **kw))  # type: ignore[arg-type]
+        def add(
+            frame: int,
+            command: int,
+            *,
+            x: int = 0,
+            y: int = 0,
+            z: float = 0.0,
+            param1: float = 0.0,
+            param2: float = 0.0,
+        ) -> None:
+            items.append(
+                MissionItem(len(items), frame, command, param1=param1, param2=param2, x=x, y=y, z=z)
+            )
 
         if with_home:
             add(

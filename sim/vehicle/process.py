@@ -437,7 +437,7 @@ def run(config: VehicleConfig, urls: Sequence[str], *, seed: int) -> int:
                 del registered[f]
         for f, link in current.items():
             if f not in registered:
-                sel.register(f, selectors.EVENT_READ)
+                sel.register(f, selectors.EVENT_READ, data=(link, f))
                 registered[f] = link
 
     now = time.monotonic()
@@ -456,10 +456,12 @@ def run(config: VehicleConfig, urls: Sequence[str], *, seed: int) -> int:
             now = time.monotonic()
             timeout = min(max(core.next_deadline_s() - now, 0.0), 0.05)
             for key, _ in sel.select(timeout):
-                source = registered.get(key.fileobj)  # type: ignore[arg-type]
-                if source is None:
-                    continue
-                for data in source.on_readable(key.fileobj):  # type: ignore[arg-type]
+                # registered with (link, file object) as its data: the key's own fileobj is
+                # typed as any file-descriptor-like, the link takes only its own kinds.
+                source: _Link
+                fileobj: _FileObj
+                source, fileobj = key.data
+                for data in source.on_readable(fileobj):
                     core.receive_data(data, time.monotonic())
             now = time.monotonic()
             core.advance(now)

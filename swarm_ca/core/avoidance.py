@@ -30,7 +30,7 @@ Rules of the decision (per own-ship, in this order; they restate the listing):
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -58,6 +58,9 @@ from swarm_ca.core.planes import (
     vertical_geometry,
     violation_of,
 )
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -346,7 +349,7 @@ def _decide_screened(
 
 _SCREEN_TOL = 1e-9
 _A = TypeVar("_A", FloatArray, IntArray, BoolArray)
-_D = TypeVar("_D")
+_D = TypeVar("_D", bound="DataclassInstance")
 _EMPTY_ARRAY = {"FloatArray": np.float64, "IntArray": np.int64, "BoolArray": np.bool_}
 
 
@@ -358,7 +361,7 @@ def _empty(cls: type[_D]) -> _D:
     nested = {"HorizontalGeometry": HorizontalGeometry, "PlaneTrace": PlaneTrace}
     nested["ConeList"] = ConeList
     kw: dict[str, object] = {}
-    for f in fields(cls):  # type: ignore[arg-type]
+    for f in fields(cls):
         name = str(f.type)
         kw[f.name] = _empty(nested[name]) if name in nested else np.zeros(0, _EMPTY_ARRAY[name])
     return cls(**kw)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -10,12 +11,15 @@ from swarm_ca.core import avoidance
 from swarm_ca.core.corrections import CORRECTED
 from swarm_ca.core.planes import PairKinematics
 
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
-def _leaves(obj: object, prefix: str = "") -> dict[str, np.ndarray]:
+
+def _leaves(obj: DataclassInstance, prefix: str = "") -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
-    for f in dataclasses.fields(obj):  # type: ignore[arg-type]
+    for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
-        if dataclasses.is_dataclass(value):
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
             out.update(_leaves(value, f"{prefix}{f.name}."))
         else:
             out[prefix + f.name] = value

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import replace
+from typing import TypedDict
 
 import numpy as np
 import pytest
@@ -601,7 +602,14 @@ def test_near_vertical_intruder_gives_finite_output(fpa_rad: float) -> None:
 
 
 # ----------------------------------------------------------------------- (c) bad input
-GOOD = {
+class _TrafficArgs(TypedDict):
+    ids: list[int]
+    pos_enu_m: list[list[float]]
+    speed_mps: list[float]
+    course_rad: list[float]
+
+
+GOOD: _TrafficArgs = {
     "ids": [1, 2],
     "pos_enu_m": [[0.0, 0.0, 0.0], [100.0, 0.0, 0.0]],
     "speed_mps": [14.0, 14.0],
@@ -738,7 +746,7 @@ def test_the_pruning_radius_follows_dmax_unless_given() -> None:
 
 
 def test_decide_own_rejects_an_unknown_own_id() -> None:
-    snap = Snapshot.of(Traffic.create(**GOOD))  # type: ignore[arg-type]
+    snap = Snapshot.of(Traffic.create(**GOOD))
     with pytest.raises(ValueError, match="not in the traffic"):
         decide_own(AircraftMemory(), snap, 3, neighbours={}, params=DEFAULT)
 

@@ -6,6 +6,7 @@ Frames as in the core (x east, y north, z up; courses counter-clockwise from eas
 from __future__ import annotations
 
 import math
+import random
 from dataclasses import replace
 
 import numpy as np
@@ -466,13 +467,13 @@ def test_symmetric_encounters_are_invariant_under_rotation(name: str, distance_m
 @PROPERTY
 @given(scenes(), st.randoms(use_true_random=False))
 def test_order_of_the_input_rows_does_not_matter(
-    scene: tuple[Snapshot, FleetMemory], rnd: object
+    scene: tuple[Snapshot, FleetMemory], rnd: random.Random
 ) -> None:
     snap, memory = scene
 
     def shuffled(t: Traffic) -> Traffic:
         perm = list(range(len(t)))
-        rnd.shuffle(perm)  # type: ignore[attr-defined]
+        rnd.shuffle(perm)
         p = np.array(perm, dtype=np.int64)
         return Traffic.create(
             t.ids[p],

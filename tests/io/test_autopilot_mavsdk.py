@@ -7,12 +7,20 @@ from __future__ import annotations
 
 import asyncio
 import time
+from collections.abc import Callable
 
 import pytest
 from pymavlink import mavutil
 
 from sim.vehicle.spawn import VehicleProcess, free_port
-from swarm_ca.io.autopilot import AvoidanceState, Firmware, VelocityNed, open_link
+from swarm_ca.io.autopilot import (
+    AutopilotLink,
+    AvoidanceState,
+    Firmware,
+    Telemetry,
+    VelocityNed,
+    open_link,
+)
 from swarm_ca.io.autopilot.mavsdk_link import mavsdk_url
 
 pytestmark = pytest.mark.integration
@@ -26,9 +34,16 @@ def test_mavsdk_url_spelling() -> None:
     assert mavsdk_url("udpin://0.0.0.0:1") == "udpin://0.0.0.0:1"
 
 
-async def _until(cond: object, timeout_s: float = 10.0) -> None:
+def _telemetry(link: AutopilotLink) -> Telemetry:
+    """The link's telemetry, once it has some (the caller waited for the first report)."""
+    tel = link.telemetry()
+    assert tel is not None
+    return tel
+
+
+async def _until(cond: Callable[[], bool], timeout_s: float = 10.0) -> None:
     deadline = time.monotonic() + timeout_s
-    while not cond():  # type: ignore[operator]
+    while not cond():
         if time.monotonic() > deadline:
             raise AssertionError("condition not reached")
         await asyncio.sleep(0.05)
@@ -85,9 +100,9 @@ async def _offboard(sdk_port: int, pilot_port: int, firmware: Firmware, mission_
         assert tel.vel_ned_mps[0] == pytest.approx(3.0, abs=0.1)
         out = await link.end_avoidance()
         assert out.state is S.IDLE, out.reason
-        await _until(lambda: link.telemetry().mode == mission_mode)  # type: ignore[union-attr]
+        await _until(lambda: _telemetry(link).mode == mission_mode)
         # Mission resumed: flying east along the leg again.
-        await _until(lambda: link.telemetry().vel_ned_mps[1] > 10.0)  # type: ignore[union-attr]
+        await _until(lambda: _telemetry(link).vel_ned_mps[1] > 10.0)
         assert link.latency().count >= 1
         # Second encounter: a pilot switches to RTL mid-avoidance.
         link.set_setpoint(sp)

@@ -10,6 +10,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import msgspec
 import pymap3d
 import pytest
 import zenoh
@@ -51,21 +52,21 @@ FLEET = "tracks"
 
 
 def track(track_id: int = 1, **change: object) -> Track:
-    fields: dict[str, object] = {
-        "track_id": track_id,
-        "lat_deg": 35.0,
-        "lon_deg": -117.0,
-        "alt_msl_m": 700.0,
-        "vel_ned_mps": (1.0, 2.0, 0.0),
-        "pos_sigma_h_m": 10.0,
-        "pos_sigma_v_m": 10.0,
-        "vel_sigma_h_mps": 1.0,
-        "vel_sigma_v_mps": 1.0,
-        "t_valid_ns": T0_NS,
-        "source": "adsb",
-    }
-    fields.update(change)
-    return Track(**fields)  # type: ignore[arg-type]
+    """A valid ADS-B track, with ``change`` applied (possibly out of range, for the rejections)."""
+    base = Track(
+        track_id=track_id,
+        lat_deg=35.0,
+        lon_deg=-117.0,
+        alt_msl_m=700.0,
+        vel_ned_mps=(1.0, 2.0, 0.0),
+        pos_sigma_h_m=10.0,
+        pos_sigma_v_m=10.0,
+        vel_sigma_h_mps=1.0,
+        vel_sigma_v_mps=1.0,
+        t_valid_ns=T0_NS,
+        source="adsb",
+    )
+    return msgspec.structs.replace(base, **change)
 
 
 # ------------------------------------------------------------------ publisher
