@@ -14,7 +14,7 @@ import msgspec
 import pymap3d
 import pytest
 import zenoh
-from io_factories import FakeClock, free_port
+from io_factories import FakeClock, free_port, track
 from tracks_helpers import (
     T0_NS,
     Process,
@@ -26,7 +26,7 @@ from sim.vehicle.spawn import VehicleProcess
 from sim.vehicle.spawn import free_port as free_udp_port
 from swarm_ca.io.bus import InMemoryNetwork, Member
 from swarm_ca.io.keys import Category, alive_key, track_key
-from swarm_ca.io.messages import Track, TrackReport, decode
+from swarm_ca.io.messages import TrackReport, decode
 from swarm_ca.io.shell_config import ConfigError
 from swarm_ca.io.tracks.bridge import (
     MavlinkInput,
@@ -49,24 +49,6 @@ from swarm_ca.io.tracks.odid import (
 from swarm_ca.io.tracks.remote_id import encode_frame
 
 FLEET = "tracks"
-
-
-def track(track_id: int = 1, **change: object) -> Track:
-    """A valid ADS-B track, with ``change`` applied (possibly out of range, for the rejections)."""
-    base = Track(
-        track_id=track_id,
-        lat_deg=35.0,
-        lon_deg=-117.0,
-        alt_msl_m=700.0,
-        vel_ned_mps=(1.0, 2.0, 0.0),
-        pos_sigma_h_m=10.0,
-        pos_sigma_v_m=10.0,
-        vel_sigma_h_mps=1.0,
-        vel_sigma_v_mps=1.0,
-        t_valid_ns=T0_NS,
-        source="adsb",
-    )
-    return msgspec.structs.replace(base, **change)
 
 
 # ------------------------------------------------------------------ publisher
@@ -97,7 +79,9 @@ def test_a_track_that_would_get_the_report_rejected_is_left_out() -> None:
     network = InMemoryNetwork(clock_ns=FakeClock())
     bus = network.bus(fleet=FLEET)
     publisher = TrackPublisher(bus, sensor_id=42)
-    sent = publisher.publish((track(1), track(2, lat_deg=95.0), track(3)), now_ns=T0_NS)
+    sent = publisher.publish(
+        (track(1), msgspec.structs.replace(track(2), lat_deg=95.0), track(3)), now_ns=T0_NS
+    )
     assert [t.track_id for t in sent.tracks] == [1, 3]
     assert publisher.dropped_tracks == 1
     report = decode(bus.published[0][1], category=Category.TRACK, key_id=42)
