@@ -9,7 +9,7 @@ as item 0 (never flown); PX4 does not. Coordinates are degE7, altitude metres in
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import pymap3d
 
@@ -115,48 +115,21 @@ class Route:
 
     def mission(self, *, home: GeoPoint, with_home: bool) -> list[MissionItem]:
         """Mission items: [home,] take-off, WP A, WP B, DO_JUMP to A forever."""
-        items: list[MissionItem] = []
 
-        def add(
-            frame: int,
-            command: int,
-            *,
-            x: int = 0,
-            y: int = 0,
-            z: float = 0.0,
-            param1: float = 0.0,
-            param2: float = 0.0,
-        ) -> None:
-            items.append(
-                MissionItem(len(items), frame, command, param1=param1, param2=param2, x=x, y=y, z=z)
-            )
+        def at(frame: int, command: int, p: GeoPoint, z: float) -> MissionItem:
+            return MissionItem(0, frame, command, x=_e7(p.lat_deg), y=_e7(p.lon_deg), z=z)
 
-        if with_home:
-            add(
-                frame=MAV_FRAME_GLOBAL,
-                command=MAV_CMD_NAV_WAYPOINT,
-                x=_e7(home.lat_deg),
-                y=_e7(home.lon_deg),
-                z=home.alt_msl_m,
-            )
-        add(
-            frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-            command=MAV_CMD_NAV_TAKEOFF,
-            x=_e7(self.a.lat_deg),
-            y=_e7(self.a.lon_deg),
-            z=self.alt_rel_m,
+        rel = MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+        items = (
+            [at(MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT, home, home.alt_msl_m)] if with_home else []
         )
+        items.append(at(rel, MAV_CMD_NAV_TAKEOFF, self.a, self.alt_rel_m))
         first = len(items)
-        for p in (self.a, self.b):
-            add(
-                frame=MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                command=MAV_CMD_NAV_WAYPOINT,
-                x=_e7(p.lat_deg),
-                y=_e7(p.lon_deg),
-                z=self.alt_rel_m,
-            )
-        add(frame=MAV_FRAME_MISSION, command=MAV_CMD_DO_JUMP, param1=float(first), param2=-1.0)
-        return items
+        items += [at(rel, MAV_CMD_NAV_WAYPOINT, p, self.alt_rel_m) for p in (self.a, self.b)]
+        items.append(
+            MissionItem(0, MAV_FRAME_MISSION, MAV_CMD_DO_JUMP, param1=float(first), param2=-1.0)
+        )
+        return [replace(item, seq=seq) for seq, item in enumerate(items)]
 
 
 def _e7(deg: float) -> int:
