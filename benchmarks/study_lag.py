@@ -58,15 +58,14 @@ def parse_config(text: str) -> AvoidanceParams:
         return AvoidanceParams()
     changes: dict[str, object] = {}
     for part in text.split(";"):
-        name, _, raw = part.partition("=")
-        value = raw.strip()
-        if value in ("false", "none", "None"):
-            changes[name.strip()] = False
-        elif value == "true":
-            changes[name.strip()] = True
+        name, _, raw = (s.strip() for s in part.partition("="))
+        if raw in ("false", "none", "None"):
+            changes[name] = False
+        elif raw == "true":
+            changes[name] = True
         else:
             try:
-                changes[name.strip()] = float(value)
+                changes[name] = float(raw)
             except ValueError:
                 raise SystemExit(f"--configs: {name}={raw!r}: a number, true or false") from None
     try:
